@@ -1,0 +1,11 @@
+#include "commands.hpp"
+
+namespace gait::cli {
+
+// Add one line per subcommand (declared here, defined in cli/<name>.cpp).
+void register_all(CLI::App& app, Commands& commands) {
+  (void)app;
+  (void)commands;
+}
+
+}  // namespace gait::cli

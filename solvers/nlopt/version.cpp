@@ -1,0 +1,11 @@
+#include <nlopt.h>
+
+#include "gait/solvers/versions.hpp"
+
+namespace gait::solvers {
+std::string nlopt_version() {
+  int major = 0, minor = 0, bugfix = 0;
+  ::nlopt_version(&major, &minor, &bugfix);
+  return std::to_string(major) + "." + std::to_string(minor) + "." + std::to_string(bugfix);
+}
+}  // namespace gait::solvers

@@ -1,0 +1,26 @@
+# Every tests/test_*.cpp is one GoogleTest executable; its tests are discovered by CTest.
+# tests/support/ holds the model factory and helpers shared by all tests.
+include(GoogleTest)
+file(GLOB GAIT_TEST_SUPPORT CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/support/*.cpp)
+add_library(gait_test_support STATIC ${GAIT_TEST_SUPPORT})
+target_include_directories(gait_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(gait_test_support PUBLIC gait gait_ipopt gait_nlopt GTest::gtest)
+target_compile_definitions(gait_test_support PUBLIC
+  GAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAIT_BINARY_DIR="${PROJECT_BINARY_DIR}")
+
+file(GLOB GAIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+foreach(test_source ${GAIT_TESTS})
+  get_filename_component(test_name ${test_source} NAME_WE)
+  add_executable(${test_name} ${test_source})
+  target_link_libraries(${test_name} PRIVATE gait_test_support GTest::gtest_main)
+  gtest_discover_tests(${test_name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+endforeach()
+
+# CLI and packaging tests are shell scripts run by CTest (tests/cli/*.sh).
+file(GLOB GAIT_SCRIPT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.sh)
+foreach(script ${GAIT_SCRIPT_TESTS})
+  get_filename_component(script_name ${script} NAME_WE)
+  add_test(NAME cli.${script_name}
+           COMMAND bash ${script} $<TARGET_FILE:gait_cli> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+  set_tests_properties(cli.${script_name} PROPERTIES LABELS cli)
+endforeach()

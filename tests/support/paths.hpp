@@ -1,0 +1,9 @@
+#pragma once
+#include <string>
+
+namespace gait::test {
+/// Absolute path of a file in the source tree, e.g. source_path("data/robots/mabel.toml").
+std::string source_path(const std::string& relative);
+/// A fresh empty directory under the build tree for a test's outputs.
+std::string scratch_dir(const std::string& name);
+}  // namespace gait::test
