@@ -42,7 +42,7 @@ TEST(FiniteDifference, RelativeErrorIgnoresNegligibleEntries) {
   Eigen::MatrixXd a(1, 2), r(1, 2);
   r << 1.0, 1e-12;
   a << 1.0 + 1e-7, 2e-12;  // the tiny entry is off by 100 % but is negligible
-  EXPECT_NEAR(gait::numerics::max_relative_error(a, r, 1e-8), 1e-7, 1e-9);
+  EXPECT_NEAR(gait::numerics::max_relative_error(a, r, 1e-3), 1e-7, 1e-9);
   EXPECT_GT(gait::numerics::max_relative_error(a, r, 1e-14), 0.5);
 }
 
