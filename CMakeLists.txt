@@ -15,6 +15,12 @@ option(GAIT_BUILD_BENCH "Build the benchmarks" ON)
 option(BUILD_SHARED_LIBS "Build shared libraries" ON)
 option(GAIT_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
+# ccache, when present, lets several build directories of one tree share compiled objects.
+find_program(GAIT_CCACHE ccache)
+if(GAIT_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${GAIT_CCACHE})
+endif()
+
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(GaitDependencies)   # every find_package, with the Debian package named on failure
 include(GNUInstallDirs)
