@@ -1,0 +1,249 @@
+#pragma once
+// Implementation of the templated robot algorithms (included by gait/robot/robot.hpp).
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
+namespace gait::robot {
+
+namespace detail {
+
+template <class S>
+void require_size(const char* function, const char* what, Eigen::Index actual, Eigen::Index expected) {
+  if (actual != expected)
+    throw std::invalid_argument(std::string(function) + ": " + what + " has size " + std::to_string(actual) +
+                                ", expected " + std::to_string(expected));
+}
+
+template <class S>
+void require_point(const Robot& robot, const char* function, int point) {
+  if (point < 0 || point >= robot.num_points())
+    throw std::invalid_argument(std::string(function) + ": point index " + std::to_string(point) + " out of range [0, " +
+                                std::to_string(robot.num_points()) + ")");
+}
+
+template <class S>
+void set_linkage_configuration(const Robot& robot, RobotData<S>& data, const VectorX<S>& q) {
+  require_size<S>("robot", "q", q.size(), robot.num_coordinates());
+  data.q_link.noalias() = data.transmission * q;
+  data.q_link += data.transmission_offset;
+}
+
+template <class S>
+void set_linkage_state(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq) {
+  set_linkage_configuration<S>(robot, data, q);
+  require_size<S>("robot", "dq", dq.size(), robot.num_coordinates());
+  data.dq_link.noalias() = data.transmission * dq;
+}
+
+/// Is the spring engaged at deflection s? Bilateral springs always are.
+template <class S>
+bool engaged(const SpringDescription& spring, const S& s) {
+  if (!spring.unilateral) return true;
+  return S(static_cast<double>(spring.compression_sign)) * (s - S(spring.rest)) > S(0);
+}
+
+}  // namespace detail
+
+template <class S>
+RobotData<S>::RobotData(const Robot& robot)
+    : linkage(robot.linkage()),
+      transmission(robot.transmission().template cast<S>()),
+      transmission_offset(robot.transmission_offset().template cast<S>()),
+      q_link(VectorX<S>::Zero(robot.num_linkage_coordinates())),
+      dq_link(VectorX<S>::Zero(robot.num_linkage_coordinates())),
+      link_jacobian(Matrix3X<S>::Zero(3, robot.num_linkage_coordinates())),
+      mass_matrix(MatrixX<S>::Zero(robot.num_coordinates(), robot.num_coordinates())),
+      bias(VectorX<S>::Zero(robot.num_coordinates())),
+      coriolis(VectorX<S>::Zero(robot.num_coordinates())),
+      gravity(VectorX<S>::Zero(robot.num_coordinates())),
+      spring(VectorX<S>::Zero(robot.num_coordinates())),
+      friction(VectorX<S>::Zero(robot.num_coordinates())) {}
+
+template <class S>
+void point_jacobian(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, int point, Matrix3X<S>& J) {
+  detail::require_point<S>(robot, "point_jacobian", point);
+  detail::set_linkage_configuration<S>(robot, data, q);
+  dynamics::point_jacobian<S>(robot.linkage(), data.linkage, data.q_link, point, data.link_jacobian);
+  J.noalias() = data.link_jacobian * data.transmission;
+}
+
+template <class S>
+void planar_point_jacobian(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, int point, Matrix2X<S>& J) {
+  detail::require_point<S>(robot, "planar_point_jacobian", point);
+  detail::set_linkage_configuration<S>(robot, data, q);
+  dynamics::point_jacobian<S>(robot.linkage(), data.linkage, data.q_link, point, data.link_jacobian);
+  J.resize(2, robot.num_coordinates());
+  J.row(0).noalias() = data.link_jacobian.row(0) * data.transmission;
+  J.row(1).noalias() = data.link_jacobian.row(2) * data.transmission;
+}
+
+template <class S>
+Vector3<S> point_position(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, int point) {
+  detail::require_point<S>(robot, "point_position", point);
+  detail::set_linkage_configuration<S>(robot, data, q);
+  dynamics::forward_kinematics<S>(robot.linkage(), data.linkage, data.q_link);
+  return dynamics::point_position<S>(robot.linkage(), data.linkage, point);
+}
+
+template <class S>
+Vector3<S> point_velocity(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq,
+                          int point) {
+  detail::require_point<S>(robot, "point_velocity", point);
+  detail::set_linkage_state<S>(robot, data, q, dq);
+  dynamics::forward_kinematics<S>(robot.linkage(), data.linkage, data.q_link, data.dq_link);
+  return dynamics::point_velocity<S>(robot.linkage(), data.linkage, point);
+}
+
+template <class S>
+Vector3<S> point_jdot_dq(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq,
+                         int point) {
+  detail::require_point<S>(robot, "point_jdot_dq", point);
+  detail::set_linkage_state<S>(robot, data, q, dq);
+  // T is constant, so d/dt (J_link T) q̇ = J̇_link v with v = T q̇.
+  return dynamics::point_jdot_v<S>(robot.linkage(), data.linkage, data.q_link, data.dq_link, point);
+}
+
+template <class S>
+const MatrixX<S>& mass_matrix(const Robot& robot, RobotData<S>& data, const VectorX<S>& q) {
+  detail::set_linkage_configuration<S>(robot, data, q);
+  const MatrixX<S>& M = dynamics::crba<S>(robot.linkage(), data.linkage, data.q_link);
+  data.mass_matrix.noalias() = data.transmission.transpose() * M * data.transmission;
+  data.mass_matrix += robot.rotor_inertia().template cast<S>();
+  if (robot.description().boom && robot.description().boom->translational_mass > 0.0) {
+    const BoomDescription& boom = *robot.description().boom;
+    dynamics::point_jacobian<S>(robot.linkage(), data.linkage, data.q_link, boom.point_index, data.link_jacobian);
+    const Matrix3X<S> J = data.link_jacobian * data.transmission;
+    data.mass_matrix.noalias() += S(boom.translational_mass) * J.transpose() * J;
+  }
+  return data.mass_matrix;
+}
+
+template <class S>
+VectorX<S> spring_forces(const Robot& robot, const VectorX<S>& q, const VectorX<S>& dq) {
+  detail::require_size<S>("spring_forces", "q", q.size(), robot.num_coordinates());
+  detail::require_size<S>("spring_forces", "dq", dq.size(), robot.num_coordinates());
+  VectorX<S> tau = VectorX<S>::Zero(robot.num_coordinates());
+  for (const SpringDescription& spring : robot.description().springs) {
+    const VectorX<S> c = spring.deflection.coefficients.template cast<S>();
+    const S s = c.dot(q) + S(spring.deflection.offset);
+    if (!detail::engaged<S>(spring, s)) continue;
+    const S rate = c.dot(dq);
+    const S force = -(S(spring.stiffness) * (s - S(spring.rest)) + S(spring.damping) * rate);
+    tau += c * force;
+  }
+  return tau;
+}
+
+template <class S>
+VectorX<S> friction_forces(const Robot& robot, const VectorX<S>& dq) {
+  detail::require_size<S>("friction_forces", "dq", dq.size(), robot.num_coordinates());
+  using std::tanh;
+  VectorX<S> tau = VectorX<S>::Zero(robot.num_coordinates());
+  for (const FrictionDescription& friction : robot.description().friction) {
+    if (friction.viscous == 0.0 && friction.coulomb == 0.0) continue;
+    const VectorX<S> c = friction.coordinate.coefficients.template cast<S>();
+    const S rate = c.dot(dq);
+    const S force = -(S(friction.viscous) * rate + S(friction.coulomb) * tanh(rate / S(friction.smoothing_velocity)));
+    tau += c * force;
+  }
+  return tau;
+}
+
+template <class S>
+const VectorX<S>& bias_forces(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq) {
+  detail::set_linkage_state<S>(robot, data, q, dq);
+  const dynamics::Model& model = robot.linkage();
+  // Gravity alone (v = 0), then the velocity products as the rest of the nonlinear effects.
+  const VectorX<S> zero = VectorX<S>::Zero(robot.num_linkage_coordinates());
+  data.gravity.noalias() = data.transmission.transpose() * dynamics::nonlinear_effects<S>(model, data.linkage, data.q_link, zero);
+  data.coriolis.noalias() = data.transmission.transpose() * dynamics::nonlinear_effects<S>(model, data.linkage, data.q_link, data.dq_link);
+  data.coriolis -= data.gravity;
+  if (robot.description().boom) {
+    const BoomDescription& boom = *robot.description().boom;
+    dynamics::point_jacobian<S>(model, data.linkage, data.q_link, boom.point_index, data.link_jacobian);
+    const Matrix3X<S> J = data.link_jacobian * data.transmission;
+    const Vector3<S> g = model.gravity().template cast<S>();
+    data.gravity.noalias() -= S(boom.weight_mass) * (J.transpose() * g);
+    if (boom.translational_mass > 0.0) {
+      const Vector3<S> jdot_v = dynamics::point_jdot_v<S>(model, data.linkage, data.q_link, data.dq_link, boom.point_index);
+      data.coriolis.noalias() += S(boom.translational_mass) * (J.transpose() * jdot_v);
+    }
+  }
+  data.spring = spring_forces<S>(robot, q, dq);
+  data.friction = friction_forces<S>(robot, dq);
+  data.bias = data.coriolis + data.gravity - data.spring - data.friction;
+  return data.bias;
+}
+
+template <class S>
+void compute_dynamics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq) {
+  mass_matrix<S>(robot, data, q);
+  bias_forces<S>(robot, data, q, dq);
+}
+
+template <class S>
+S kinetic_energy(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq) {
+  detail::set_linkage_state<S>(robot, data, q, dq);
+  S energy = dynamics::kinetic_energy<S>(robot.linkage(), data.linkage, data.q_link, data.dq_link);
+  for (const RotorDescription& rotor : robot.description().rotors) {
+    const S rate = rotor.angle.coefficients.template cast<S>().dot(dq);
+    energy += S(0.5 * rotor.inertia) * rate * rate;
+  }
+  if (robot.description().boom && robot.description().boom->translational_mass > 0.0) {
+    const BoomDescription& boom = *robot.description().boom;
+    // kinetic_energy ran forward_kinematics(q, v): the point velocity is available.
+    const Vector3<S> velocity = dynamics::point_velocity<S>(robot.linkage(), data.linkage, boom.point_index);
+    energy += S(0.5 * boom.translational_mass) * velocity.squaredNorm();
+  }
+  return energy;
+}
+
+template <class S>
+S gravitational_energy(const Robot& robot, RobotData<S>& data, const VectorX<S>& q) {
+  detail::set_linkage_configuration<S>(robot, data, q);
+  S energy = dynamics::potential_energy<S>(robot.linkage(), data.linkage, data.q_link);
+  if (robot.description().boom) {
+    const BoomDescription& boom = *robot.description().boom;
+    const Vector3<S> p = dynamics::point_position<S>(robot.linkage(), data.linkage, boom.point_index);
+    energy -= S(boom.weight_mass) * robot.linkage().gravity().template cast<S>().dot(p);
+  }
+  return energy;
+}
+
+template <class S>
+S spring_energy(const Robot& robot, const VectorX<S>& q) {
+  detail::require_size<S>("spring_energy", "q", q.size(), robot.num_coordinates());
+  S energy = S(0);
+  for (const SpringDescription& spring : robot.description().springs) {
+    const S s = spring.deflection.coefficients.template cast<S>().dot(q) + S(spring.deflection.offset);
+    if (!detail::engaged<S>(spring, s)) continue;
+    const S stretch = s - S(spring.rest);
+    energy += S(0.5 * spring.stiffness) * stretch * stretch;
+  }
+  return energy;
+}
+
+extern template struct RobotData<double>;
+extern template const MatrixX<double>& mass_matrix<double>(const Robot&, RobotData<double>&, const VectorX<double>&);
+extern template const VectorX<double>& bias_forces<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
+                                                           const VectorX<double>&);
+extern template void compute_dynamics<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
+                                              const VectorX<double>&);
+extern template VectorX<double> spring_forces<double>(const Robot&, const VectorX<double>&, const VectorX<double>&);
+extern template VectorX<double> friction_forces<double>(const Robot&, const VectorX<double>&);
+extern template double kinetic_energy<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
+                                              const VectorX<double>&);
+extern template double gravitational_energy<double>(const Robot&, RobotData<double>&, const VectorX<double>&);
+extern template double spring_energy<double>(const Robot&, const VectorX<double>&);
+extern template Vector3<double> point_position<double>(const Robot&, RobotData<double>&, const VectorX<double>&, int);
+extern template Vector3<double> point_velocity<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
+                                                       const VectorX<double>&, int);
+extern template void point_jacobian<double>(const Robot&, RobotData<double>&, const VectorX<double>&, int,
+                                            Matrix3X<double>&);
+extern template void planar_point_jacobian<double>(const Robot&, RobotData<double>&, const VectorX<double>&, int,
+                                                   Matrix2X<double>&);
+extern template Vector3<double> point_jdot_dq<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
+                                                      const VectorX<double>&, int);
+
+}  // namespace gait::robot
