@@ -1,0 +1,387 @@
+// The Ipopt and NLopt adapters on problems with known optima (Hock-Schittkowski), and every way
+// a solve can end: converged, iteration and time limits, stop request, infeasible, evaluation
+// error, bad options; plus Ipopt's derivative checker and concurrent solves.
+#include "gait/errors.hpp"
+#include "gait/opt/problem.hpp"
+#include "gait/opt/solver.hpp"
+#include "gait/solvers/factory.hpp"
+
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <mutex>
+#include <stdexcept>
+#include <thread>
+
+namespace {
+
+using gait::opt::ConstraintSet;
+using gait::opt::CostTerm;
+using gait::opt::Problem;
+using gait::opt::SolveResult;
+using gait::opt::SolverOptions;
+using gait::opt::SolveStatus;
+using gait::opt::VariableSet;
+using gait::opt::VariableValues;
+
+// ---- Hock-Schittkowski 71 ------------------------------------------------------------------
+//   min x0 x3 (x0 + x1 + x2) + x2   s.t.  x0 x1 x2 x3 >= 25,  sum x_i^2 = r2,  1 <= x <= 5.
+// With r2 = 40: f* = 17.0140173, x* = (1, 4.7429996, 3.8211500, 1.3794083) (Hock & Schittkowski
+// 1981, digits as commonly tabulated).
+// With r2 > 100 the sphere lies outside the box: infeasible.
+
+struct Hs71Options {
+  double sphere_radius_squared = 40.0;
+  bool wrong_sphere_jacobian = false;
+  int throw_at_evaluation = -1;  // objective evaluation (0-based) that throws
+  Eigen::Vector4d scaling = Eigen::Vector4d::Ones();
+};
+
+class Hs71Cost : public CostTerm {
+ public:
+  explicit Hs71Cost(int throw_at) : CostTerm("hs71"), throw_at_(throw_at) {}
+  std::vector<std::string> dependencies() const override { return {"x"}; }
+  double evaluate(const VariableValues& v) const override {
+    if (evaluations_++ == throw_at_) throw std::runtime_error("simulated model failure in hs71");
+    const auto x = v("x");
+    return x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2];
+  }
+  void gradient_block(const VariableValues& v, const std::string&, Eigen::Ref<Eigen::VectorXd> g) const override {
+    const auto x = v("x");
+    g << x[3] * (2 * x[0] + x[1] + x[2]), x[0] * x[3], x[0] * x[3] + 1.0, x[0] * (x[0] + x[1] + x[2]);
+  }
+
+ private:
+  int throw_at_;
+  mutable int evaluations_ = 0;  // test-only failure injection
+};
+
+class Hs71Product : public ConstraintSet {
+ public:
+  Hs71Product() : ConstraintSet("product", Eigen::VectorXd::Constant(1, 25.0), Eigen::VectorXd::Constant(1, gait::opt::infinity)) {}
+  std::vector<std::string> dependencies() const override { return {"x"}; }
+  void evaluate(const VariableValues& v, Eigen::Ref<Eigen::VectorXd> g) const override { g[0] = v("x").prod(); }
+  void jacobian_block(const VariableValues& v, const std::string&, Eigen::Ref<Eigen::VectorXd> j) const override {
+    const auto x = v("x");
+    j << x[1] * x[2] * x[3], x[0] * x[2] * x[3], x[0] * x[1] * x[3], x[0] * x[1] * x[2];
+  }
+};
+
+class Hs71Sphere : public ConstraintSet {
+ public:
+  Hs71Sphere(double r2, bool wrong)
+      : ConstraintSet("sphere", Eigen::VectorXd::Constant(1, r2), Eigen::VectorXd::Constant(1, r2)), wrong_(wrong) {}
+  std::vector<std::string> dependencies() const override { return {"x"}; }
+  void evaluate(const VariableValues& v, Eigen::Ref<Eigen::VectorXd> g) const override { g[0] = v("x").squaredNorm(); }
+  void jacobian_block(const VariableValues& v, const std::string&, Eigen::Ref<Eigen::VectorXd> j) const override {
+    j = 2.0 * v("x");
+    if (wrong_) j[2] += 1.0;
+  }
+
+ private:
+  bool wrong_;
+};
+
+Problem hs71(const Hs71Options& options = {}) {
+  Problem problem;
+  problem.add_variable_set(VariableSet("x", Eigen::Vector4d(1, 5, 5, 1), Eigen::Vector4d::Constant(1.0),
+                                       Eigen::Vector4d::Constant(5.0), options.scaling));
+  problem.add_constraint_set(std::make_shared<Hs71Product>());
+  problem.add_constraint_set(std::make_shared<Hs71Sphere>(options.sphere_radius_squared, options.wrong_sphere_jacobian));
+  problem.add_cost_term(std::make_shared<Hs71Cost>(options.throw_at_evaluation));
+  return problem;
+}
+
+constexpr double hs71_optimum = 17.0140173;
+const Eigen::Vector4d hs71_solution(1.0, 4.7429996, 3.8211500, 1.3794083);
+
+// Violation of the HS71 constraints written out by hand, independently of the library.
+double hs71_violation(const Eigen::Vector4d& x, double r2 = 40.0) {
+  return std::max(std::max(25.0 - x.prod(), 0.0), std::abs(x.squaredNorm() - r2));
+}
+
+// ---- Hock-Schittkowski 7 (equality constrained) ---------------------------------------------
+//   min log(1 + x0^2) - x1   s.t.  (1 + x0^2)^2 + x1^2 = 4,   x0 = (2, 2).
+// On the constraint x1 = sqrt(4 - (1 + x0^2)^2) is largest at x0 = 0, and log(1 + x0^2) is
+// smallest there too: x* = (0, sqrt 3), f* = -sqrt 3.
+
+class Hs7Cost : public CostTerm {
+ public:
+  Hs7Cost() : CostTerm("hs7") {}
+  std::vector<std::string> dependencies() const override { return {"x"}; }
+  double evaluate(const VariableValues& v) const override { return std::log1p(v("x")[0] * v("x")[0]) - v("x")[1]; }
+  void gradient_block(const VariableValues& v, const std::string&, Eigen::Ref<Eigen::VectorXd> g) const override {
+    const double x0 = v("x")[0];
+    g << 2 * x0 / (1 + x0 * x0), -1.0;
+  }
+};
+
+class Hs7Circle : public ConstraintSet {
+ public:
+  Hs7Circle() : ConstraintSet("circle", Eigen::VectorXd::Constant(1, 4.0), Eigen::VectorXd::Constant(1, 4.0)) {}
+  std::vector<std::string> dependencies() const override { return {"x"}; }
+  void evaluate(const VariableValues& v, Eigen::Ref<Eigen::VectorXd> g) const override {
+    const double a = 1 + v("x")[0] * v("x")[0];
+    g[0] = a * a + v("x")[1] * v("x")[1];
+  }
+  void jacobian_block(const VariableValues& v, const std::string&, Eigen::Ref<Eigen::VectorXd> j) const override {
+    const double x0 = v("x")[0];
+    j << 4 * x0 * (1 + x0 * x0), 2 * v("x")[1];
+  }
+};
+
+Problem hs7() {
+  Problem problem;
+  problem.add_variable_set(VariableSet("x", Eigen::Vector2d(2.0, 2.0)));
+  problem.add_constraint_set(std::make_shared<Hs7Circle>());
+  problem.add_cost_term(std::make_shared<Hs7Cost>());
+  return problem;
+}
+
+SolverOptions quiet() {
+  SolverOptions options;
+  options.max_iterations = 500;
+  return options;
+}
+
+SolveResult solve_with(const std::string& solver, const Problem& problem, const SolverOptions& options = quiet()) {
+  return gait::solvers::make_solver(solver)->solve(problem, options);
+}
+
+class GradientSolvers : public ::testing::TestWithParam<std::string> {};
+INSTANTIATE_TEST_SUITE_P(Opt, GradientSolvers, ::testing::Values("ipopt", "nlopt-slsqp"));
+
+TEST_P(GradientSolvers, SolvesHs71) {
+  const SolveResult result = solve_with(GetParam(), hs71());
+  ASSERT_EQ(result.status, SolveStatus::converged) << result.solver_status << " " << result.message;
+  EXPECT_NEAR(result.objective(), hs71_optimum, 1e-6 * hs71_optimum);
+  const Eigen::Vector4d x = result.final_point.variables("x");
+  EXPECT_LT((x - hs71_solution).cwiseAbs().maxCoeff(), 1e-5) << x.transpose();
+  EXPECT_LT(hs71_violation(x), 1e-6);
+  EXPECT_NEAR(result.max_violation(), hs71_violation(x), 1e-12);
+  EXPECT_GT(result.iterations, 0);
+  EXPECT_GT(result.evaluations.gradient, 0);
+  EXPECT_GT(result.evaluations.jacobian, 0);
+  // The best point is feasible and no worse than where the solver ended.
+  ASSERT_FALSE(result.best_point.empty());
+  EXPECT_LE(result.best_point.max_violation(), 1e-6);
+  EXPECT_LE(result.best_point.objective(), result.objective() + 1e-12);
+}
+
+TEST_P(GradientSolvers, SolvesHs71InScaledVariables) {
+  Hs71Options options;
+  options.scaling = Eigen::Vector4d(0.5, 4.0, 2.0, 0.1);
+  const SolveResult result = solve_with(GetParam(), hs71(options));
+  ASSERT_EQ(result.status, SolveStatus::converged) << result.solver_status;
+  EXPECT_NEAR(result.objective(), hs71_optimum, 1e-6 * hs71_optimum);
+  // The optimum is flat along the sphere, so x is determined less sharply than f.
+  EXPECT_LT((result.final_point.variables("x") - hs71_solution).cwiseAbs().maxCoeff(), 1e-3);
+}
+
+TEST_P(GradientSolvers, SolvesEqualityConstrainedHs7) {
+  const SolveResult result = solve_with(GetParam(), hs7());
+  ASSERT_EQ(result.status, SolveStatus::converged) << result.solver_status;
+  EXPECT_NEAR(result.objective(), -std::sqrt(3.0), 1e-7);
+  const Eigen::Vector2d x = result.final_point.variables("x");
+  EXPECT_NEAR(x[0], 0.0, 1e-4);
+  EXPECT_NEAR(x[1], std::sqrt(3.0), 1e-6);
+  EXPECT_LT(result.final_point.max_violation("circle"), 1e-6);
+}
+
+TEST_P(GradientSolvers, FiniteDifferenceModeReachesTheSameOptimumAtMoreModelEvaluations) {
+  SolverOptions options = quiet();
+  const SolveResult exact = solve_with(GetParam(), hs71(), options);
+  options.derivatives = gait::opt::DerivativeMode::central_difference;
+  const SolveResult fd = solve_with(GetParam(), hs71(), options);
+  ASSERT_EQ(fd.status, SolveStatus::converged) << fd.solver_status;
+  EXPECT_NEAR(fd.objective(), exact.objective(), 1e-6 * hs71_optimum);
+  // Central differences cost 2n = 8 extra points at every point where derivatives are needed.
+  EXPECT_GT(fd.evaluations.points, 4 * exact.evaluations.points);
+}
+
+TEST_P(GradientSolvers, IterationLimitReportsTheBestPointAndItsViolation) {
+  SolverOptions options = quiet();
+  options.max_iterations = 3;
+  const SolveResult result = solve_with(GetParam(), hs71(), options);
+  EXPECT_EQ(result.status, SolveStatus::max_iterations) << result.solver_status;
+  EXPECT_FALSE(result.succeeded());
+  EXPECT_EQ(gait::opt::exit_code(result), gait::ExitCode::failure);
+  ASSERT_FALSE(result.best_point.empty());
+  const Eigen::Vector4d best = result.best_point.variables("x");
+  EXPECT_NEAR(result.best_point.max_violation(), hs71_violation(best), 1e-12);
+  const double f = best[0] * best[3] * (best[0] + best[1] + best[2]) + best[2];
+  EXPECT_NEAR(result.best_point.objective(), f, 1e-12);
+  EXPECT_FALSE(result.best_point.most_violated_set().empty() && result.best_point.max_violation() > 0);
+}
+
+TEST_P(GradientSolvers, EvaluationThatThrowsIsReportedNotPropagated) {
+  Hs71Options options;
+  options.throw_at_evaluation = 4;
+  SolveResult result;
+  ASSERT_NO_THROW(result = solve_with(GetParam(), hs71(options)));
+  EXPECT_EQ(result.status, SolveStatus::evaluation_error) << result.solver_status;
+  EXPECT_NE(result.message.find("simulated model failure in hs71"), std::string::npos) << result.message;
+  ASSERT_TRUE(result.evaluation_exception);
+  EXPECT_THROW(std::rethrow_exception(result.evaluation_exception), std::runtime_error);
+  EXPECT_EQ(gait::opt::exit_code(result), gait::ExitCode::software);
+  EXPECT_FALSE(result.best_point.empty());  // four points were evaluated before the failure
+}
+
+TEST_P(GradientSolvers, StopRequestFromTheProgressCallbackEndsTheSolve) {
+  constexpr int stop_after = 3;
+  std::atomic<bool> stop{false};
+  int last_iteration = -1, reports = 0;
+  double last_elapsed = -1.0;
+  bool monotone = true;
+  SolverOptions options = quiet();
+  options.stop_request = &stop;
+  options.progress = [&](const gait::opt::IterationProgress& progress) {
+    monotone = monotone && progress.iteration > last_iteration && progress.elapsed_seconds >= last_elapsed;
+    last_iteration = progress.iteration;
+    last_elapsed = progress.elapsed_seconds;
+    if (++reports == stop_after) stop = true;
+  };
+  const SolveResult result = solve_with(GetParam(), hs71(), options);
+  EXPECT_EQ(result.status, SolveStatus::user_stop) << result.solver_status;
+  EXPECT_EQ(reports, stop_after);
+  EXPECT_TRUE(monotone);
+  EXPECT_FALSE(result.best_point.empty());
+  EXPECT_FALSE(result.final_point.empty());
+}
+
+TEST_P(GradientSolvers, WallTimeLimitEndsTheSolve) {
+  SolverOptions options = quiet();
+  options.max_wall_time = 1e-9;
+  const SolveResult result = solve_with(GetParam(), hs71(), options);
+  EXPECT_EQ(result.status, SolveStatus::max_time) << result.solver_status;
+}
+
+TEST_P(GradientSolvers, InfeasibleProblemIsReportedInfeasible) {
+  Hs71Options options;
+  options.sphere_radius_squared = 120.0;  // > 4 * 5^2: no point of the box reaches the sphere
+  const SolveResult result = solve_with(GetParam(), hs71(options));
+  EXPECT_EQ(result.status, SolveStatus::infeasible) << result.solver_status;
+  ASSERT_FALSE(result.best_point.empty());
+  // The least violation possible is at x = 5: |100 - 120| = 20 (less a hair: Ipopt relaxes the
+  // bounds by 1e-8 relative, so x may reach 5 + 5e-8).
+  EXPECT_GE(result.best_point.max_violation(), 20.0 - 1e-4);
+  EXPECT_EQ(result.best_point.most_violated_set(), "sphere");
+}
+
+TEST(OptSolvers, IpoptAndSlsqpAgreeOnTheOptimum) {
+  for (const Problem& problem : {hs71(), hs7()}) {
+    const SolveResult ipopt = solve_with("ipopt", problem);
+    const SolveResult slsqp = solve_with("nlopt-slsqp", problem);
+    ASSERT_TRUE(ipopt.succeeded() && slsqp.succeeded());
+    EXPECT_NEAR(ipopt.objective(), slsqp.objective(), 1e-6 * std::abs(ipopt.objective()));
+  }
+}
+
+TEST(OptSolvers, CobylaSolvesHs71WithoutDerivatives) {
+  SolverOptions options = quiet();
+  options.max_iterations = 5000;
+  options.tolerance = 1e-10;
+  const SolveResult result = solve_with("nlopt-cobyla", hs71(), options);
+  ASSERT_EQ(result.status, SolveStatus::converged) << result.solver_status;
+  EXPECT_NEAR(result.objective(), hs71_optimum, 1e-5 * hs71_optimum);
+  EXPECT_EQ(result.evaluations.gradient, 0);
+  EXPECT_EQ(result.evaluations.jacobian, 0);
+}
+
+TEST(OptSolvers, IpoptDerivativeCheckerPassesOnCorrectDerivatives) {
+  SolverOptions options = quiet();
+  options.derivative_test = true;
+  const SolveResult result = solve_with("ipopt", hs71(), options);
+  ASSERT_TRUE(result.derivative_test.ran);
+  EXPECT_EQ(result.derivative_test.errors, 0);
+  EXPECT_TRUE(result.derivative_test.findings.empty());
+  EXPECT_EQ(result.status, SolveStatus::converged);
+}
+
+TEST(OptSolvers, IpoptDerivativeCheckerFlagsAWrongEntryByName) {
+  Hs71Options wrong;
+  wrong.wrong_sphere_jacobian = true;
+  SolverOptions options = quiet();
+  options.derivative_test = true;
+  const SolveResult result = solve_with("ipopt", hs71(wrong), options);
+  ASSERT_TRUE(result.derivative_test.ran);
+  EXPECT_EQ(result.derivative_test.errors, 1);
+  ASSERT_EQ(result.derivative_test.findings.size(), 1u);
+  EXPECT_NE(result.derivative_test.findings[0].find("d sphere[0] / d x[2]"), std::string::npos)
+      << result.derivative_test.findings[0];
+}
+
+TEST(OptSolvers, ConcurrentIpoptSolvesAreSerialisedAndCorrect) {
+  using Clock = std::chrono::steady_clock;
+  struct Span {
+    Clock::time_point first, last;
+  };
+  Span spans[2];
+  SolveResult results[2];
+  auto run = [&](int k) {
+    SolverOptions options = quiet();
+    bool started = false;
+    options.progress = [&, k](const gait::opt::IterationProgress&) {
+      const auto now = Clock::now();
+      if (!started) spans[k].first = now;
+      started = true;
+      spans[k].last = now;
+    };
+    results[k] = solve_with("ipopt", hs71(), options);
+  };
+  std::thread a(run, 0), b(run, 1);
+  a.join();
+  b.join();
+  for (const auto& result : results) {
+    ASSERT_EQ(result.status, SolveStatus::converged);
+    EXPECT_NEAR(result.objective(), hs71_optimum, 1e-6 * hs71_optimum);
+  }
+  // One solve's iterations all come before the other's.
+  EXPECT_TRUE(spans[0].last < spans[1].first || spans[1].last < spans[0].first);
+}
+
+TEST(OptSolvers, ConcurrentNloptSolvesAreCorrect) {
+  SolveResult results[2];
+  std::thread a([&] { results[0] = solve_with("nlopt-slsqp", hs71()); });
+  std::thread b([&] { results[1] = solve_with("nlopt-slsqp", hs7()); });
+  a.join();
+  b.join();
+  EXPECT_NEAR(results[0].objective(), hs71_optimum, 1e-6 * hs71_optimum);
+  EXPECT_NEAR(results[1].objective(), -std::sqrt(3.0), 1e-7);
+}
+
+TEST(OptSolvers, BadOptionsAreConfigErrors) {
+  SolverOptions options = quiet();
+  options.solver_specific["linear_solver"] = std::string("ma27");
+  EXPECT_THROW(solve_with("ipopt", hs71(), options), gait::ConfigError);
+  options.solver_specific["linear_solver"] = std::string("mumps");
+  EXPECT_NO_THROW(solve_with("ipopt", hs71(), options));
+  options.solver_specific = {{"no_such_option", 1}};
+  EXPECT_THROW(solve_with("ipopt", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"mu_strategy", 3.0}};  // a string option given a number
+  EXPECT_THROW(solve_with("ipopt", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"xtol_rell", 1e-8}};
+  EXPECT_THROW(solve_with("nlopt-slsqp", hs71(), options), gait::ConfigError);
+  options.solver_specific.clear();
+  options.derivative_test = true;
+  EXPECT_THROW(solve_with("nlopt-slsqp", hs71(), options), gait::ConfigError);
+  try {
+    gait::solvers::make_solver("snopt");
+    FAIL() << "unknown solver accepted";
+  } catch (const gait::ConfigError& error) {
+    EXPECT_NE(std::string(error.what()).find("ipopt, nlopt-slsqp, nlopt-cobyla"), std::string::npos);
+  }
+}
+
+TEST(OptSolvers, PassThroughOptionsReachIpopt) {
+  SolverOptions options = quiet();
+  options.solver_specific = {{"max_iter", 2}};  // overrides max_iterations
+  const SolveResult result = solve_with("ipopt", hs71(), options);
+  EXPECT_EQ(result.status, SolveStatus::max_iterations);
+  EXPECT_EQ(result.iterations, 2);
+}
+
+}  // namespace
