@@ -24,3 +24,8 @@ foreach(script ${GAIT_SCRIPT_TESTS})
            COMMAND bash ${script} $<TARGET_FILE:gait_cli> ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
   set_tests_properties(cli.${script_name} PROPERTIES LABELS cli)
 endforeach()
+
+# test_io_hdf5 builds foreign and damaged HDF5 files with the HDF5 C API itself.
+if(TARGET test_io_hdf5)
+  target_link_libraries(test_io_hdf5 PRIVATE hdf5::hdf5)
+endif()
