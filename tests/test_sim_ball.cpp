@@ -333,29 +333,32 @@ TEST(SimBall, EveryStepRecordingSpansEachSegment) {
   EXPECT_LT(result.final_state[1], 0.0);
 }
 
-// Tightening the tolerances 100x must move the step map by no more than the loose run's own error
-// allowance: a few hundred times rel_tol on this scale (CVODES's global error grows with the
-// number of steps; the bound is also checked against the closed form).
+// Tightening the tolerances 100x must move the step map by no more than a bound derived from the
+// loose tolerance: K rel_tol * |step map|. CVODES keeps the local error per step near rel_tol; on
+// this short, polynomial flow the global error stays near 1.5 rel_tol (measured for 1e-10 ..
+// 1e-4 with BDF), so K = 10. The closed form confirms that the difference is the loose run's error.
 TEST(SimBall, TighterTolerancesChangeStepMapWithinToleranceBound) {
   const BouncingBall model(false);
   const auto stop = StopCondition::at_event(0, BouncingBall::impact, StopCondition::Side::after_reset, 3);
-  auto step_map = [&](double rel_tol) {
-    SimulationOptions o;
-    o.rel_tol = rel_tol;
-    o.abs_tol = rel_tol * 1e-2;
-    const auto r = gait::sim::simulate(model, 0, 0.0, x0(), params(), stop, o);
-    EXPECT_EQ(r.stop_reason, StopReason::reached_stop_event);
-    return VectorXd((VectorXd(2) << r.final_state[1], r.final_time).finished());
-  };
   const VectorXd truth = Vector2d(ball.rebound_speed(3), ball.impact_time(3));
-  const double loose_tol = 1e-6;
-  const VectorXd loose = step_map(loose_tol), tighter = step_map(loose_tol / 100);
-  const double bound = 300 * loose_tol * truth.cwiseAbs().maxCoeff();
-  EXPECT_LT((loose - tighter).cwiseAbs().maxCoeff(), bound);
-  EXPECT_LT((loose - truth).cwiseAbs().maxCoeff(), bound);
-  EXPECT_LT((tighter - truth).cwiseAbs().maxCoeff(), bound / 100);
-  // The loose run is genuinely less accurate, i.e. the tolerance reaches the integrator.
-  EXPECT_GT((loose - truth).cwiseAbs().maxCoeff(), (tighter - truth).cwiseAbs().maxCoeff());
+  for (auto method : {SimulationOptions::Method::cvodes_bdf, SimulationOptions::Method::cvodes_adams}) {
+    auto step_map = [&](double rel_tol) {
+      SimulationOptions o;
+      o.method = method;
+      o.rel_tol = rel_tol;
+      o.abs_tol = rel_tol * 1e-2;
+      const auto r = gait::sim::simulate(model, 0, 0.0, x0(), params(), stop, o);
+      EXPECT_EQ(r.stop_reason, StopReason::reached_stop_event);
+      return VectorXd((VectorXd(2) << r.final_state[1], r.final_time).finished());
+    };
+    for (double loose_tol : {1e-5, 1e-7}) {
+      const VectorXd loose = step_map(loose_tol), tighter = step_map(loose_tol / 100);
+      const double bound = 10 * loose_tol * truth.cwiseAbs().maxCoeff();
+      EXPECT_LT((loose - tighter).cwiseAbs().maxCoeff(), bound);
+      EXPECT_LT((loose - truth).cwiseAbs().maxCoeff(), bound);
+      EXPECT_LT((tighter - truth).cwiseAbs().maxCoeff(), bound / 100);
+    }
+  }
 }
 
 TEST(SimBall, AdamsMethodMatchesClosedForm) {

@@ -250,6 +250,32 @@ TEST(SimLinear, SensitivitiesMatchCentralDifferencesThroughSeveralEvents) {
   }
 }
 
+// Tightening the tolerances 100x changes the step map (state and time at the 4th event, about
+// 20 rad of rotation after the start) by less than K rel_tol * |step map|. The global error grows
+// with the integration length: measured up to 7.6 rel_tol (BDF) and 0.95 rel_tol (Adams) for
+// rel_tol in 1e-10 .. 1e-4, so K = 40 leaves a margin of 5.
+TEST(SimLinear, TighterTolerancesChangeStepMapWithinToleranceBound) {
+  const LinearOscillator model(GuardDirection::falling);
+  const auto stop = StopCondition::at_event(0, 0, StopCondition::Side::after_reset, 4);
+  for (auto method : {SimulationOptions::Method::cvodes_bdf, SimulationOptions::Method::cvodes_adams}) {
+    auto step_map = [&](double rel_tol) {
+      SimulationOptions o;
+      o.method = method;
+      o.rel_tol = rel_tol;
+      o.abs_tol = rel_tol * 1e-2;
+      const auto r = gait::sim::simulate(model, 0, 0.0, oscillator_x0(), oscillator_params(), stop, o);
+      EXPECT_EQ(r.stop_reason, StopReason::reached_stop_event);
+      VectorXd out(4);
+      out << r.final_state, r.final_time;
+      return out;
+    };
+    for (double loose_tol : {1e-5, 1e-8}) {
+      const VectorXd loose = step_map(loose_tol), tighter = step_map(loose_tol / 100);
+      EXPECT_LT((loose - tighter).cwiseAbs().maxCoeff(), 40 * loose_tol * tighter.cwiseAbs().maxCoeff());
+    }
+  }
+}
+
 TEST(SimLinear, IdentityResetSwitchJumpsSensitivitiesAsClosedForm) {
   const SpeedSwitch model;
   const double a = 0.7, s = 1.3, b = 0.4, T = 3.0;

@@ -178,6 +178,9 @@ struct Simulator::Impl {
       if (cvode == nullptr) throw gait::Error(ExitCode::software, "CVodeCreate returned null");
       y = N_VNew_Serial(n, context);
       if (y == nullptr) throw gait::Error(ExitCode::software, "N_VNew_Serial returned null");
+      // Fused and vector-array kernels: CVODES then updates all sensitivity columns per call
+      // instead of one N_Vector operation per column. The clones below inherit the setting.
+      require_cvodes(N_VEnableFusedOps_Serial(y, SUNTRUE), "N_VEnableFusedOps_Serial");
       if (options.sensitivities) {
         yS = N_VCloneVectorArray(ns, y);
         if (yS == nullptr) throw gait::Error(ExitCode::software, "N_VCloneVectorArray returned null");
@@ -309,6 +312,11 @@ struct Simulator::Impl {
     initialized = true;
   }
 
+  int corrector() const {
+    return options.sensitivity_corrector == SimulationOptions::SensitivityCorrector::simultaneous ? CV_SIMULTANEOUS
+                                                                                                   : CV_STAGGERED;
+  }
+
   void begin_segment(int segment_domain, double t, double t_stop) {
     domain = segment_domain;
     as_eigen(y, n) = x_start;
@@ -320,13 +328,13 @@ struct Simulator::Impl {
     if (options.sensitivities) {
       for (int j = 0; j < ns; ++j) as_eigen(yS[j], n) = S.col(j);
       if (!sens_initialized) {
-        require_cvodes(CVodeSensInit(cvode, ns, CV_STAGGERED, sens_rhs_callback, yS), "CVodeSensInit");
+        require_cvodes(CVodeSensInit(cvode, ns, corrector(), sens_rhs_callback, yS), "CVodeSensInit");
         require_cvodes(CVodeSensEEtolerances(cvode), "CVodeSensEEtolerances");
         require_cvodes(CVodeSetSensErrCon(cvode, options.sensitivity_error_control ? SUNTRUE : SUNFALSE),
                        "CVodeSetSensErrCon");
         sens_initialized = true;
       } else {
-        require_cvodes(CVodeSensReInit(cvode, CV_STAGGERED, yS), "CVodeSensReInit");
+        require_cvodes(CVodeSensReInit(cvode, corrector(), yS), "CVodeSensReInit");
       }
     }
 

@@ -21,6 +21,9 @@ namespace gait::sim {
 /// Integrator settings. Every field has a documented default; validate() throws ConfigError.
 struct SimulationOptions {
   enum class Method { cvodes_bdf, cvodes_adams };
+  /// How CVODES corrects the sensitivities in each step: after the state (staggered) or together
+  /// with it in one nonlinear system (simultaneous).
+  enum class SensitivityCorrector { staggered, simultaneous };
 
   double rel_tol = 1e-8;          ///< CVODES relative tolerance (> 0)
   double abs_tol = 1e-10;         ///< CVODES absolute tolerance, same for every component (> 0)
@@ -31,6 +34,7 @@ struct SimulationOptions {
   double t_max = 60.0;            ///< safety limit on simulated time after t0 [s] (> 0)
   bool sensitivities = false;     ///< compute dxf/dz and dtf/dz, z = (x0, p)
   bool sensitivity_error_control = true;  ///< include sensitivities in CVODES's local error test
+  SensitivityCorrector sensitivity_corrector = SensitivityCorrector::staggered;
   Method method = Method::cvodes_bdf;     ///< both use Newton iterations with a dense user Jacobian
   double sample_dt = 0.0;         ///< trajectory sampling period [s]; 0 = every internal step
   bool record_trajectory = true;  ///< keep per-domain trajectory segments (off for optimisation)
