@@ -141,6 +141,42 @@ Problem hs7() {
   return problem;
 }
 
+// ---- Rosenbrock, free and inside the disc x0^2 + x1^2 <= 2 ----------------------------------
+// f = (1 - x0)^2 + 100 (x1 - x0^2)^2 >= 0 with equality only at (1, 1), which lies on the disc's
+// boundary: f* = 0, x* = (1, 1) in both cases, the disc constraint active in the second.
+
+class Rosenbrock : public CostTerm {
+ public:
+  Rosenbrock() : CostTerm("rosenbrock") {}
+  std::vector<std::string> dependencies() const override { return {"x"}; }
+  double evaluate(const VariableValues& v) const override {
+    const auto x = v("x");
+    return std::pow(1 - x[0], 2) + 100 * std::pow(x[1] - x[0] * x[0], 2);
+  }
+  void gradient_block(const VariableValues& v, const std::string&, Eigen::Ref<Eigen::VectorXd> g) const override {
+    const auto x = v("x");
+    g << -2 * (1 - x[0]) - 400 * x[0] * (x[1] - x[0] * x[0]), 200 * (x[1] - x[0] * x[0]);
+  }
+};
+
+class Disc : public ConstraintSet {
+ public:
+  Disc() : ConstraintSet("disc", Eigen::VectorXd::Constant(1, -gait::opt::infinity), Eigen::VectorXd::Constant(1, 2.0)) {}
+  std::vector<std::string> dependencies() const override { return {"x"}; }
+  void evaluate(const VariableValues& v, Eigen::Ref<Eigen::VectorXd> g) const override { g[0] = v("x").squaredNorm(); }
+  void jacobian_block(const VariableValues& v, const std::string&, Eigen::Ref<Eigen::VectorXd> j) const override {
+    j = 2.0 * v("x");
+  }
+};
+
+Problem rosenbrock(bool with_disc) {
+  Problem problem;
+  problem.add_variable_set(VariableSet("x", Eigen::Vector2d(-1.2, 1.0)));
+  if (with_disc) problem.add_constraint_set(std::make_shared<Disc>());
+  problem.add_cost_term(std::make_shared<Rosenbrock>());
+  return problem;
+}
+
 SolverOptions quiet() {
   SolverOptions options;
   options.max_iterations = 500;
@@ -189,6 +225,18 @@ TEST_P(GradientSolvers, SolvesEqualityConstrainedHs7) {
   EXPECT_NEAR(x[0], 0.0, 1e-4);
   EXPECT_NEAR(x[1], std::sqrt(3.0), 1e-6);
   EXPECT_LT(result.final_point.max_violation("circle"), 1e-6);
+}
+
+TEST_P(GradientSolvers, SolvesRosenbrockFreeAndInsideTheDisc) {
+  for (bool with_disc : {false, true}) {
+    SolverOptions options = quiet();
+    options.tolerance = 1e-10;
+    const SolveResult result = solve_with(GetParam(), rosenbrock(with_disc), options);
+    ASSERT_TRUE(result.succeeded()) << result.solver_status;
+    EXPECT_LT(result.objective(), 1e-9);
+    EXPECT_LT((result.final_point.variables("x") - Eigen::Vector2d(1, 1)).norm(), 1e-4);
+    if (with_disc) EXPECT_LT(result.max_violation(), 1e-6);
+  }
 }
 
 TEST_P(GradientSolvers, FiniteDifferenceModeReachesTheSameOptimumAtMoreModelEvaluations) {

@@ -37,6 +37,7 @@ DerivativeCheckReport check_derivatives(const Problem& problem, const Eigen::Vec
   const Eigen::MatrixXd approximate = reference.difference_table(x);
 
   DerivativeCheckReport report;
+  report.tolerance = options.tolerance;
   std::vector<DerivativeMismatch> entries;
   const Layout& layout = problem.layout();
   for (Eigen::Index i = 0; i <= m; ++i)
@@ -79,10 +80,11 @@ std::string DerivativeCheckReport::to_string() const {
                 static_cast<long>(entries_checked));
   std::string text = line;
   for (const auto& e : worst) {
-    std::snprintf(line, sizeof line, "  d %s[%ld] / d %s[%ld]: analytic % .9e  finite difference % .9e  error %.3e%s\n",
+    std::snprintf(line, sizeof line,
+                  "  d %s[%ld] / d %s[%ld]: analytic % .9e  finite difference % .9e  error %.3e%s%s\n",
                   e.function_set.c_str(), static_cast<long>(e.function_row), e.variable_set.c_str(),
                   static_cast<long>(e.variable_index), e.analytic, e.finite_difference, e.error,
-                  e.declared ? "" : "  (not in declared sparsity)");
+                  e.declared ? "" : "  (not in declared sparsity)", e.error > tolerance ? "  FAIL" : "");
     text += line;
   }
   return text;

@@ -41,11 +41,13 @@ struct DerivativeMismatch {
 
 struct DerivativeCheckReport {
   double max_error = 0.0;
+  double tolerance = 0.0;  ///< the tolerance the entries were judged with
   Eigen::Index entries_checked = 0;
   Eigen::Index failures = 0;              ///< entries with error > tolerance
   std::vector<DerivativeMismatch> worst;  ///< the worst entries, largest error first
   bool passed() const { return failures == 0; }
-  /// Human-readable table of the worst entries, one per line, naming sets and indices.
+  /// Human-readable table of the worst entries, one per line, naming sets and indices; failing
+  /// entries end with "FAIL".
   std::string to_string() const;
 };
 
