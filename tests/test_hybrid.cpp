@@ -126,21 +126,23 @@ TEST(HybridFlow, PassiveFlowConservesEnergyInEveryDomain) {
     VectorXd q = c.q, dq = admissible_velocity(model, domain, c.q, 11, 0.5);
     const auto& robot = model.robot();
     const double E0 = total_energy(model, data, q, dq);
-    // Relative to the largest energy in play, so that the arbitrary zero of gravity does not help.
-    const double scale = std::max({gait::robot::kinetic_energy<double>(robot, data.robot, q, dq),
-                                   std::abs(gait::robot::gravitational_energy<double>(robot, data.robot, q)),
-                                   gait::robot::spring_energy<double>(robot, q)});
+    // Relative to the largest kinetic or spring energy along the run: the energy that moves, not
+    // the gravitational energy, whose zero is arbitrary.
+    double scale = std::max(gait::robot::kinetic_energy<double>(robot, data.robot, q, dq),
+                            gait::robot::spring_energy<double>(robot, q));
     const double step = 1e-5;
     const int steps_per_chunk = static_cast<int>(std::lround(c.duration / step / 10));
     double worst = 0.0;
     for (int chunk = 0; chunk < 10; ++chunk) {
       integrate_passive(model, domain, data, q, dq, step, steps_per_chunk);
-      worst = std::max(worst, std::abs(total_energy(model, data, q, dq) - E0) / scale);
+      scale = std::max(scale, gait::robot::kinetic_energy<double>(robot, data.robot, q, dq));
+      worst = std::max(worst, std::abs(total_energy(model, data, q, dq) - E0));
       for (const auto& spring : robot.description().springs)
         if (spring.deflection.value(c.q) > 0.0) {
           ASSERT_GT(spring.deflection.value(q), 0.0) << "spring left its engaged range";
         }
     }
+    worst /= scale;
     // The flow really moved and exchanged energy between its forms.
     EXPECT_GT((q - c.q).norm(), 1e-3) << c.domain;
     EXPECT_LT(worst, 1e-8) << model.robot().name() << " " << c.domain << ": relative energy drift " << worst;
