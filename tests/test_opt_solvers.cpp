@@ -11,6 +11,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <mutex>
 #include <stdexcept>
@@ -37,15 +38,17 @@ struct Hs71Options {
   double sphere_radius_squared = 40.0;
   bool wrong_sphere_jacobian = false;
   int throw_at_evaluation = -1;  // objective evaluation (0-based) that throws
+  bool nan_objective = false;    // the objective is NaN everywhere
   Eigen::Vector4d scaling = Eigen::Vector4d::Ones();
 };
 
 class Hs71Cost : public CostTerm {
  public:
-  explicit Hs71Cost(int throw_at) : CostTerm("hs71"), throw_at_(throw_at) {}
+  Hs71Cost(int throw_at, bool nan) : CostTerm("hs71"), throw_at_(throw_at), nan_(nan) {}
   std::vector<std::string> dependencies() const override { return {"x"}; }
   double evaluate(const VariableValues& v) const override {
     if (evaluations_++ == throw_at_) throw std::runtime_error("simulated model failure in hs71");
+    if (nan_) return std::numeric_limits<double>::quiet_NaN();
     const auto x = v("x");
     return x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2];
   }
@@ -56,6 +59,7 @@ class Hs71Cost : public CostTerm {
 
  private:
   int throw_at_;
+  bool nan_;
   mutable int evaluations_ = 0;  // test-only failure injection
 };
 
@@ -91,7 +95,7 @@ Problem hs71(const Hs71Options& options = {}) {
                                        Eigen::Vector4d::Constant(5.0), options.scaling));
   problem.add_constraint_set(std::make_shared<Hs71Product>());
   problem.add_constraint_set(std::make_shared<Hs71Sphere>(options.sphere_radius_squared, options.wrong_sphere_jacobian));
-  problem.add_cost_term(std::make_shared<Hs71Cost>(options.throw_at_evaluation));
+  problem.add_cost_term(std::make_shared<Hs71Cost>(options.throw_at_evaluation, options.nan_objective));
   return problem;
 }
 
@@ -276,6 +280,28 @@ TEST_P(GradientSolvers, EvaluationThatThrowsIsReportedNotPropagated) {
   EXPECT_THROW(std::rethrow_exception(result.evaluation_exception), std::runtime_error);
   EXPECT_EQ(gait::opt::exit_code(result), gait::ExitCode::software);
   EXPECT_FALSE(result.best_point.empty());  // four points were evaluated before the failure
+}
+
+TEST_P(GradientSolvers, NanEverywhereIsAnEvaluationErrorWithoutException) {
+  Hs71Options options;
+  options.nan_objective = true;
+  const SolveResult result = solve_with(GetParam(), hs71(options));
+  EXPECT_EQ(result.status, SolveStatus::evaluation_error) << result.solver_status;
+  EXPECT_NE(result.message.find("NaN"), std::string::npos) << result.message;
+  EXPECT_FALSE(result.evaluation_exception);
+  EXPECT_EQ(gait::opt::exit_code(result), gait::ExitCode::failure);
+  EXPECT_TRUE(result.best_point.empty());  // no point with a finite objective
+}
+
+TEST_P(GradientSolvers, ProgressCallbackThatThrowsEndsTheSolveCleanly) {
+  SolverOptions options = quiet();
+  options.progress = [](const gait::opt::IterationProgress& progress) {
+    if (progress.iteration == 2) throw std::runtime_error("printer on fire");
+  };
+  const SolveResult result = solve_with(GetParam(), hs71(), options);
+  EXPECT_EQ(result.status, SolveStatus::evaluation_error) << result.solver_status;
+  EXPECT_NE(result.message.find("progress callback: printer on fire"), std::string::npos) << result.message;
+  EXPECT_FALSE(result.best_point.empty());
 }
 
 TEST_P(GradientSolvers, StopRequestFromTheProgressCallbackEndsTheSolve) {
