@@ -42,7 +42,7 @@ void update_joint(const Body& body, const VectorX<S>& q, spatial::Transform<S>& 
     case JointType::revolute: {
       // E = R(u, θ)ᵀ = c 1 + (1 − c) u uᵀ − s û.
       const S angle = q[body.q_index];
-      const S c = cos(angle), s = sin(angle), one_minus_c = S(1) - c;
+      const S c = cos(angle), s = sin(angle), one_minus_c = 1.0 - c;
       const spatial::Vec3<S> u = body.axis.template cast<S>();
       XJ.E.noalias() = one_minus_c * (u * u.transpose());
       XJ.E.diagonal().array() += c;
@@ -291,7 +291,7 @@ const MatrixX<S>& crba(const Model& model, Data<S>& data, const InVector<S>& q) 
     {
       // Sᵀ I S is symmetric in exact arithmetic; symmetrise so that M is symmetric to the bit.
       const JointMatrix<S> diagonal = data.motion_subspace[iu].transpose() * F;
-      data.M.block(body.v_index, body.v_index, body.nv, body.nv) = S(0.5) * (diagonal + diagonal.transpose());
+      data.M.block(body.v_index, body.v_index, body.nv, body.nv) = 0.5 * (diagonal + diagonal.transpose());
     }
     for (int j = i; model.body(j).parent > 0;) {
       for (Eigen::Index k = 0; k < F.cols(); ++k)
@@ -333,7 +333,7 @@ const VectorX<S>& aba(const Model& model, Data<S>& data, const InVector<S>& q, c
     if (body.nv == 1) {
       const spatial::Vec6<S> s = subspace.col(0);
       const spatial::Vec6<S> Ui = IA * s;
-      const S D_inverse = S(1) / s.dot(Ui);
+      const S D_inverse = 1.0 / s.dot(Ui);
       const S ui = tau[body.v_index] - s.dot(pA);
       U.col(0) = Ui;
       data.D_inverse[iu](0, 0) = D_inverse;
@@ -390,7 +390,7 @@ S kinetic_energy(const Model& model, Data<S>& data, const InVector<S>& q, const 
   S energy = S(0);
   for (int i = 1; i < model.num_bodies(); ++i) {
     const auto& vi = data.v[static_cast<std::size_t>(i)];
-    energy += S(0.5) * vi.dot(model.body(i).spatial_inertia.template cast<S>() * vi);
+    energy += 0.5 * vi.dot(model.body(i).spatial_inertia.template cast<S>() * vi);
   }
   return energy;
 }
@@ -404,7 +404,7 @@ S potential_energy(const Model& model, Data<S>& data, const InVector<S>& q) {
     const Body& body = model.body(i);
     const auto& X = data.world_to_body[static_cast<std::size_t>(i)];
     const spatial::Vec3<S> com = X.r + X.E.transpose() * body.inertia.com.template cast<S>();
-    energy -= S(body.inertia.mass) * g.dot(com);
+    energy -= body.inertia.mass * g.dot(com);
   }
   return energy;
 }
@@ -418,9 +418,9 @@ spatial::Vec3<S> center_of_mass(const Model& model, Data<S>& data, const InVecto
   for (int i = 1; i < model.num_bodies(); ++i) {
     const Body& body = model.body(i);
     const auto& X = data.world_to_body[static_cast<std::size_t>(i)];
-    weighted += S(body.inertia.mass) * (X.r + X.E.transpose() * body.inertia.com.template cast<S>());
+    weighted += (X.r + X.E.transpose() * body.inertia.com.template cast<S>()) * body.inertia.mass;
   }
-  return weighted / S(mass);
+  return weighted / mass;
 }
 
 // Instantiated once in libgait for double.

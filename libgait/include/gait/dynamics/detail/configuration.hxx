@@ -1,6 +1,8 @@
 #pragma once
 // Configuration-space templates (integrate, configuration_rate) and the quaternion helpers the
 // free-flyer joint uses. Included by model.hpp so that any scalar type can instantiate them.
+// Constants are plain doubles, never S(c): an Eigen::AutoDiffScalar built from a constant has
+// empty derivatives, which Eigen cannot combine with a derivative expression.
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -19,11 +21,11 @@ inline void require_size(const char* function, const char* what, Eigen::Index ex
 template <class S, class Vector>
 spatial::Mat3<S> quaternion_to_rotation(const Vector& q, Eigen::Index offset) {
   const S x = q[offset], y = q[offset + 1], z = q[offset + 2], w = q[offset + 3];
-  const S s = S(2) / (x * x + y * y + z * z + w * w);
+  const S s = 2.0 / (x * x + y * y + z * z + w * w);
   spatial::Mat3<S> R;
-  R << S(1) - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w),  //
-      s * (x * y + z * w), S(1) - s * (x * x + z * z), s * (y * z - x * w),    //
-      s * (x * z - y * w), s * (y * z + x * w), S(1) - s * (x * x + y * y);
+  R << 1.0 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w),  //
+      s * (x * y + z * w), 1.0 - s * (x * x + z * z), s * (y * z - x * w),    //
+      s * (x * z - y * w), s * (y * z + x * w), 1.0 - s * (x * x + y * y);
   return R;
 }
 
@@ -46,12 +48,12 @@ Eigen::Matrix<S, 4, 1> quaternion_exp(const spatial::Vec3<S>& phi) {
   const S theta2 = phi.squaredNorm();
   S sin_half_over_theta, cos_half;
   if (theta2 < 1e-12) {  // Taylor series: exact derivatives at φ = 0 as well
-    sin_half_over_theta = S(0.5) - theta2 / S(48);
-    cos_half = S(1) - theta2 / S(8);
+    sin_half_over_theta = 0.5 - theta2 / 48.0;
+    cos_half = 1.0 - theta2 / 8.0;
   } else {
     const S theta = sqrt(theta2);
-    sin_half_over_theta = sin(theta / S(2)) / theta;
-    cos_half = cos(theta / S(2));
+    sin_half_over_theta = sin(theta / 2.0) / theta;
+    cos_half = cos(theta / 2.0);
   }
   Eigen::Matrix<S, 4, 1> out;
   out.template head<3>() = sin_half_over_theta * phi;
@@ -69,11 +71,11 @@ spatial::Mat3<S> so3_left_jacobian(const spatial::Vec3<S>& phi) {
   const S theta2 = phi.squaredNorm();
   S a, b;
   if (theta2 < 1e-8) {
-    a = S(0.5) - theta2 / S(24);
-    b = S(1) / S(6) - theta2 / S(120);
+    a = 0.5 - theta2 / 24.0;
+    b = 1.0 / 6.0 - theta2 / 120.0;
   } else {
     const S theta = sqrt(theta2);
-    a = (S(1) - cos(theta)) / theta2;
+    a = (1.0 - cos(theta)) / theta2;
     b = (theta - sin(theta)) / (theta2 * theta);
   }
   const spatial::Mat3<S> hat = spatial::skew<S>(phi);
@@ -124,7 +126,7 @@ VectorX<S> configuration_rate(const Model& model, const VectorX<S>& q, const Vec
     Eigen::Matrix<S, 4, 1> omega;
     omega << v[body.v_index], v[body.v_index + 1], v[body.v_index + 2], S(0);
     const Eigen::Matrix<S, 4, 1> quat = q.template segment<4>(body.q_index + 3);
-    rate.template segment<4>(body.q_index + 3) = S(0.5) * detail::quaternion_multiply<S>(quat, omega);
+    rate.template segment<4>(body.q_index + 3) = 0.5 * detail::quaternion_multiply<S>(quat, omega);
   }
   return rate;
 }
