@@ -168,6 +168,7 @@ BENCHMARK(BM_StepFiniteDifferenceJacobians)->Unit(benchmark::kMillisecond);
 // because the machine is shared and wall time includes waiting for the other jobs).
 class RatioReporter : public benchmark::ConsoleReporter {
  public:
+  RatioReporter() : ConsoleReporter(OO_Tabular) {}  // no colour codes in logs
   void ReportRuns(const std::vector<Run>& runs) override {
     ConsoleReporter::ReportRuns(runs);
     for (const auto& run : runs)

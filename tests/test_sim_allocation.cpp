@@ -10,19 +10,26 @@
 
 #include "gait/sim/simulate.hpp"
 
+// AddressSanitizer owns malloc itself; the count is then unavailable and the tests skip.
+#if defined(__SANITIZE_ADDRESS__)
+#define GAIT_COUNT_ALLOCATIONS 0
+#else
+#define GAIT_COUNT_ALLOCATIONS 1
+#endif
+
+namespace {
+// The interposed allocator's counter: process-wide by necessity, touched only by this test body
+// (single-threaded) between switching counting on and off.
+long allocation_count = 0;
+bool counting = false;
+}  // namespace
+
+#if GAIT_COUNT_ALLOCATIONS
 extern "C" {
 void* __libc_malloc(std::size_t size);
 void* __libc_calloc(std::size_t count, std::size_t size);
 void* __libc_realloc(void* pointer, std::size_t size);
-}
 
-namespace {
-// Only this test's own counter: reset and read by the test body, never shared across threads.
-thread_local long allocation_count = 0;
-thread_local bool counting = false;
-}  // namespace
-
-extern "C" {
 void* malloc(std::size_t size) {
   if (counting) ++allocation_count;
   return __libc_malloc(size);
@@ -36,6 +43,7 @@ void* realloc(void* pointer, std::size_t size) {
   return __libc_realloc(pointer, size);
 }
 }
+#endif
 
 namespace {
 
@@ -96,6 +104,7 @@ long allocations_of_run(gait::sim::Simulator& simulator, const StopCondition& st
 }
 
 TEST(SimAllocation, AllocationsDoNotGrowWithStepsOrEvents) {
+  if (!GAIT_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocation counting is unavailable under AddressSanitizer";
   const KickedOscillator model;
   for (bool sensitivities : {false, true}) {
     SimulationOptions options;
@@ -120,6 +129,7 @@ TEST(SimAllocation, AllocationsDoNotGrowWithStepsOrEvents) {
 
 // The counter itself works: recording a trajectory allocates as it grows.
 TEST(SimAllocation, CounterSeesRecordingAllocations) {
+  if (!GAIT_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocation counting is unavailable under AddressSanitizer";
   const KickedOscillator model;
   SimulationOptions options;
   options.max_step = 0.01;

@@ -250,6 +250,26 @@ TEST(SimLinear, SensitivitiesMatchCentralDifferencesThroughSeveralEvents) {
   }
 }
 
+// The step map onto the section g = 0 stays on it: g(x_f(z), p) = 0 for all z, so
+// dg/dx dxf/dx0 = 0 and dg/dx dxf/dp = -dg/dp (here dg/dx = e1, dg/dd = -1).
+TEST(SimLinear, StepMapJacobianIsTangentToTheSection) {
+  const LinearOscillator model(GuardDirection::falling);
+  SimulationOptions options = tight();
+  options.rel_tol = 1e-10;
+  options.abs_tol = 1e-12;
+  const auto r = gait::sim::simulate(model, 0, 0.0, oscillator_x0(), oscillator_params(),
+                                     StopCondition::at_event(0, 0, StopCondition::Side::before_reset, 2), options);
+  ASSERT_EQ(r.stop_reason, StopReason::reached_stop_event);
+  const auto& j = *r.jacobians;
+  const double scale = j.dxf_dx0.cwiseAbs().maxCoeff();
+  EXPECT_LT(j.dxf_dx0.row(0).cwiseAbs().maxCoeff(), 1e-12 * scale);
+  RowVectorXd expected = RowVectorXd::Zero(6);
+  expected[5] = 1.0;
+  EXPECT_LT((j.dxf_dp.row(0) - expected).cwiseAbs().maxCoeff(), 1e-12 * scale);
+  // ... while the other rows are not degenerate.
+  EXPECT_GT(j.dxf_dx0.bottomRows(2).cwiseAbs().maxCoeff(), 0.1);
+}
+
 // Tightening the tolerances 100x changes the step map (state and time at the 4th event, about
 // 20 rad of rotation after the start) by less than K rel_tol * |step map|. The global error grows
 // with the integration length: measured up to 7.6 rel_tol (BDF) and 0.95 rel_tol (Adams) for
