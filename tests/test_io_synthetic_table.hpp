@@ -97,8 +97,9 @@ inline io::GaitTable synthetic_gait_table(const SyntheticOptions& options = {}) 
   flight.phase.coefficients[7] = 1.0;
   flight.phase.offset = 0.0;
   flight.phase.unit = "m";
-  flight.theta_plus = 0.45;
-  flight.theta_minus = 0.45 + 0.16 * v;
+  // Flight phase θ = p_h runs over the hip's travel in flight (the synthetic step time is 0.525 s).
+  flight.theta_plus = v * 0.69 * 0.525;
+  flight.theta_minus = v * 0.525;
   flight.output_names = {"q_LA_st", "q_mLS_st", "q_mLS_sw", "q_LA_sw_abs"};
   flight.output_units = {"rad", "rad", "rad", "rad"};
   flight.alpha = synthetic_alpha(4, 6, v, 3);
@@ -197,6 +198,12 @@ inline io::GaitTable synthetic_gait_table(const SyntheticOptions& options = {}) 
         q[j] = amplitude * std::sin(w * t + phase) + 0.1 * j;
         dq[j] = amplitude * w * std::cos(w * t + phase);
       }
+      // The stance leg angle makes the stance phase variable θ = π − q_LA_st − q_Tor sweep
+      // [θ⁺, θ⁻] linearly during stance, and keeps moving on in flight.
+      const double theta_rate = (table.domains[0].theta_minus - table.domains[0].theta_plus) / stance_time;
+      const double theta = table.domains[0].theta_plus + theta_rate * t;
+      q[0] = M_PI - q[6] - theta;
+      dq[0] = -dq[6] - theta_rate;
       q[7] = v * t;
       dq[7] = v;
       q[8] = 0.92 + 0.02 * std::cos(w * t);
