@@ -231,17 +231,16 @@ TEST_P(GradientSolvers, SolvesEqualityConstrainedHs7) {
   EXPECT_LT(result.final_point.max_violation("circle"), 1e-6);
 }
 
-TEST_P(GradientSolvers, SolvesRosenbrockFreeAndInsideTheDisc) {
-  for (bool with_disc : {false, true}) {
-    SolverOptions options = quiet();
-    options.tolerance = 1e-10;
-    const SolveResult result = solve_with(GetParam(), rosenbrock(with_disc), options);
-    ASSERT_TRUE(result.succeeded()) << result.solver_status;
-    EXPECT_LT(result.objective(), 1e-9);
-    EXPECT_LT((result.final_point.variables("x") - Eigen::Vector2d(1, 1)).norm(), 1e-4);
-    if (with_disc) EXPECT_LT(result.max_violation(), 1e-6);
-  }
+void expect_rosenbrock_optimum(const std::string& solver, bool with_disc) {
+  const SolveResult result = solve_with(solver, rosenbrock(with_disc));
+  ASSERT_TRUE(result.succeeded()) << result.solver_status;
+  EXPECT_LT(result.objective(), 1e-9);
+  EXPECT_LT((result.final_point.variables("x") - Eigen::Vector2d(1, 1)).norm(), 1e-4);
+  if (with_disc) EXPECT_LT(result.max_violation(), 1e-6);
 }
+
+TEST_P(GradientSolvers, SolvesRosenbrock) { expect_rosenbrock_optimum(GetParam(), false); }
+TEST_P(GradientSolvers, SolvesRosenbrockWithItsOptimumOnTheDiscBoundary) { expect_rosenbrock_optimum(GetParam(), true); }
 
 TEST_P(GradientSolvers, FiniteDifferenceModeReachesTheSameOptimumAtMoreModelEvaluations) {
   SolverOptions options = quiet();
