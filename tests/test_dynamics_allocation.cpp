@@ -15,11 +15,16 @@
 namespace {
 std::atomic<long> allocations{0};
 std::atomic<bool> counting{false};
-void count() {
+[[maybe_unused]] void count() {
   if (counting.load(std::memory_order_relaxed)) allocations.fetch_add(1, std::memory_order_relaxed);
 }
 }  // namespace
 
+#if defined(__SANITIZE_ADDRESS__)
+// AddressSanitizer owns malloc; the counters stay at zero and the tests below skip.
+#define GAIT_COUNTING_MALLOC 0
+#else
+#define GAIT_COUNTING_MALLOC 1
 extern "C" {
 void* __libc_malloc(std::size_t);
 void* __libc_calloc(std::size_t, std::size_t);
@@ -54,6 +59,7 @@ int posix_memalign(void** out, std::size_t alignment, std::size_t size) {
 }
 void free(void* p) { __libc_free(p); }
 }
+#endif
 
 namespace {
 
@@ -70,6 +76,7 @@ long allocations_during(F&& f) {
 }
 
 TEST(DynamicsAllocation, CountingWorks) {
+  if (!GAIT_COUNTING_MALLOC) GTEST_SKIP() << "malloc is owned by AddressSanitizer";
   // The counter must see Eigen's and operator new's allocations, or the zeros below prove nothing.
   EXPECT_GE(allocations_during([] {
               Eigen::VectorXd big(1000);
@@ -92,6 +99,7 @@ TEST(DynamicsAllocation, CountingWorks) {
 }
 
 TEST(DynamicsAllocation, DoubleAlgorithmsAllocateNothing) {
+  if (!GAIT_COUNTING_MALLOC) GTEST_SKIP() << "malloc is owned by AddressSanitizer";
   std::mt19937 rng(5u);
   for (const auto& [name, model] : gait::test::all_models()) {
     SCOPED_TRACE(name);

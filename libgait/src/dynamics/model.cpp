@@ -97,6 +97,7 @@ int Model::add_body(int parent_body, JointType type, const Eigen::Vector3d& axis
   body.joint = type;
   body.axis = uses_axis ? axis : Eigen::Vector3d::UnitZ();
   body.placement = joint_placement_in_parent;
+  body.placement_rotates = !E.isIdentity(0.0);
   body.inertia = inertia;
   body.inertia.inertia_about_com = 0.5 * (Ic + Ic.transpose());
   body.spatial_inertia = body.inertia.matrix();

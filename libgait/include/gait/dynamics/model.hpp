@@ -49,6 +49,7 @@ struct Body {
   spatial::Transform<double> placement;                    ///< X_T: parent frame → joint frame
   spatial::Inertia inertia;                                ///< about the body frame, body axes
   Eigen::Matrix<double, 6, 6> spatial_inertia = Eigen::Matrix<double, 6, 6>::Zero();  ///< inertia.matrix()
+  bool placement_rotates = false;  ///< placement.E is not the identity (a shortcut for the recursions)
   int q_index = 0, v_index = 0;  ///< first coordinate of this joint in q and in v
   int nq = 0, nv = 0;
 };

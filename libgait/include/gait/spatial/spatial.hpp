@@ -144,17 +144,38 @@ struct Transform {
   }
 };
 
+namespace detail {
+/// r̂ M: every column of M crossed with r on the left.
+template <class S>
+Mat3<S> cross_columns(const Vec3<S>& r, const Mat3<S>& M) {
+  Mat3<S> out;
+  for (int j = 0; j < 3; ++j) out.col(j) = r.cross(Vec3<S>(M.col(j)));
+  return out;
+}
+/// Eᵀ M E for 3×3 matrices, as two small products Eigen unrolls.
+template <class S>
+Mat3<S> rotate_block(const Mat3<S>& E, const Mat3<S>& M) {
+  Mat3<S> ME;
+  ME.noalias() = M.lazyProduct(E);
+  Mat3<S> out;
+  out.noalias() = E.transpose().lazyProduct(ME);
+  return out;
+}
+}  // namespace detail
+
 template <class S>
 Mat6<S> Transform<S>::inverse_apply_inertia(const Mat6<S>& I) const {
-  // Xᵀ I X with X = diag(E, E) [1 0; −r̂ 1]: rotate the blocks, then shift the reference point.
-  const Mat3<S> A = E.transpose() * I.template topLeftCorner<3, 3>() * E;
-  const Mat3<S> B = E.transpose() * I.template topRightCorner<3, 3>() * E;
-  const Mat3<S> C = E.transpose() * I.template bottomRightCorner<3, 3>() * E;
-  const Mat3<S> rx = skew<S>(r);
-  // With T = [1 0; −r̂ 1]: Tᵀ [A B; Bᵀ C] T = [A − B r̂ + r̂ (Bᵀ − C r̂), B + r̂ C; (B + r̂ C)ᵀ, C].
-  const Mat3<S> top_right = B + rx * C;
+  // Xᵀ I X with X = diag(E, E) T, T = [1 0; −r̂ 1]: rotate the blocks of I = [A B; Bᵀ C], then
+  // shift: Tᵀ [A B; Bᵀ C] T = [A − B r̂ + r̂ Bᵀ − r̂ C r̂, B + r̂ C; (B + r̂ C)ᵀ, C].
+  // With K = r̂ Bᵀ and W = r̂ C (and B r̂ = −Kᵀ, −W r̂ = (r̂ Wᵀ)ᵀ) everything is cross products.
+  const Mat3<S> A = detail::rotate_block<S>(E, I.template topLeftCorner<3, 3>());
+  const Mat3<S> B = detail::rotate_block<S>(E, I.template topRightCorner<3, 3>());
+  const Mat3<S> C = detail::rotate_block<S>(E, I.template bottomRightCorner<3, 3>());
+  const Mat3<S> K = detail::cross_columns<S>(r, B.transpose());
+  const Mat3<S> W = detail::cross_columns<S>(r, C);
+  const Mat3<S> top_right = B + W;
   Mat6<S> out;
-  out.template topLeftCorner<3, 3>() = A - B * rx + rx * (B.transpose() - C * rx);
+  out.template topLeftCorner<3, 3>() = A + K + K.transpose() + detail::cross_columns<S>(r, W.transpose()).transpose();
   out.template topRightCorner<3, 3>() = top_right;
   out.template bottomLeftCorner<3, 3>() = top_right.transpose();
   out.template bottomRightCorner<3, 3>() = C;

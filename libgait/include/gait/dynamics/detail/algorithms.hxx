@@ -88,10 +88,15 @@ void kinematics_pass(const Model& model, Data<S>& data, const VectorX<S>& q, con
     update_joint(body, q, data.joint_transform[iu], data.motion_subspace[iu]);
     spatial::Transform<S>& X = data.parent_to_body[iu];
     const spatial::Transform<S>& XJ = data.joint_transform[iu];
-    const spatial::Mat3<S> ET = body.placement.E.template cast<S>();
-    X.E.noalias() = XJ.E * ET;
     X.r = body.placement.r.template cast<S>();
-    if (body.joint != JointType::revolute) X.r.noalias() += ET.transpose() * XJ.r;
+    if (body.placement_rotates) {
+      const spatial::Mat3<S> ET = body.placement.E.template cast<S>();
+      X.E.noalias() = XJ.E * ET;
+      if (body.joint != JointType::revolute) X.r.noalias() += ET.transpose() * XJ.r;
+    } else {
+      X.E = XJ.E;
+      if (body.joint != JointType::revolute) X.r += XJ.r;
+    }
     if (world_placements)
       data.world_to_body[iu] = body.parent == 0 ? X : X * data.world_to_body[parent];
     if (v == nullptr) continue;
@@ -309,6 +314,64 @@ const MatrixX<S>& crba(const Model& model, Data<S>& data, const InVector<S>& q) 
   return data.M;
 }
 
+namespace detail {
+
+/// ABA inward step for a joint of NV velocity coordinates: U, D⁻¹, u of body i, and the
+/// articulated inertia and bias it hands to its parent. Fixed sizes so that Eigen unrolls.
+template <int NV, class S>
+void aba_inward(const Model& model, Data<S>& data, const VectorX<S>& tau, int i) {
+  const Body& body = model.body(i);
+  const auto iu = static_cast<std::size_t>(i);
+  const spatial::Mat6<S>& IA = data.articulated_inertia[iu];
+  const spatial::Vec6<S>& pA = data.articulated_bias[iu];
+  const Eigen::Matrix<S, 6, NV> subspace = data.motion_subspace[iu].template leftCols<NV>();
+  Eigen::Matrix<S, 6, NV> U;
+  U.noalias() = IA * subspace;
+  Eigen::Matrix<S, NV, NV> D;
+  D.noalias() = subspace.transpose() * U;
+  Eigen::Matrix<S, NV, NV> D_inverse;
+  if constexpr (NV == 1)
+    D_inverse(0, 0) = 1.0 / D(0, 0);
+  else if constexpr (NV <= 4)
+    D_inverse = D.inverse();  // closed form
+  else
+    D_inverse = D.llt().solve(Eigen::Matrix<S, NV, NV>::Identity());
+  Eigen::Matrix<S, NV, 1> u = tau.template segment<NV>(body.v_index);
+  u.noalias() -= subspace.transpose() * pA;
+  data.U[iu] = U;
+  data.D_inverse[iu] = D_inverse;
+  data.u[iu] = u;
+  if (body.parent == 0) return;
+  Eigen::Matrix<S, 6, NV> UD;
+  UD.noalias() = U * D_inverse;
+  spatial::Mat6<S> Ia = IA;
+  Ia.noalias() -= UD * U.transpose();
+  spatial::Vec6<S> pa = pA;
+  pa.noalias() += Ia * data.velocity_product[iu];
+  pa.noalias() += UD * u;
+  const auto parent = static_cast<std::size_t>(body.parent);
+  data.articulated_inertia[parent] += data.parent_to_body[iu].inverse_apply_inertia(Ia);
+  data.articulated_bias[parent] += data.parent_to_body[iu].inverse_apply_force(pa);
+}
+
+/// ABA outward step: q̈_i = D⁻¹ (u − Uᵀ a'), a_i = a' + S q̈_i with a' = ^iX_λ a_λ + c_i.
+template <int NV, class S>
+void aba_outward(const Model& model, Data<S>& data, int i) {
+  const Body& body = model.body(i);
+  const auto iu = static_cast<std::size_t>(i);
+  spatial::Vec6<S>& ai = data.a_gravity[iu];
+  ai = data.parent_to_body[iu].apply_motion(data.a_gravity[static_cast<std::size_t>(body.parent)]) +
+       data.velocity_product[iu];
+  Eigen::Matrix<S, NV, 1> rhs = data.u[iu].template head<NV>();
+  rhs.noalias() -= data.U[iu].template leftCols<NV>().transpose() * ai;
+  Eigen::Matrix<S, NV, 1> qdd;
+  qdd.noalias() = data.D_inverse[iu].template topLeftCorner<NV, NV>() * rhs;
+  data.ddq.template segment<NV>(body.v_index) = qdd;
+  ai.noalias() += data.motion_subspace[iu].template leftCols<NV>() * qdd;
+}
+
+}  // namespace detail
+
 template <class S>
 const VectorX<S>& aba(const Model& model, Data<S>& data, const InVector<S>& q, const InVector<S>& v,
                       const InVector<S>& tau) {
@@ -324,62 +387,19 @@ const VectorX<S>& aba(const Model& model, Data<S>& data, const InVector<S>& q, c
     data.articulated_bias[iu] = spatial::cross_force<S>(data.v[iu], momentum);
   }
   for (int i = model.num_bodies() - 1; i >= 1; --i) {
-    const Body& body = model.body(i);
-    const auto iu = static_cast<std::size_t>(i);
-    const spatial::Mat6<S>& IA = data.articulated_inertia[iu];
-    const spatial::Vec6<S>& pA = data.articulated_bias[iu];
-    const MotionSubspace<S>& subspace = data.motion_subspace[iu];
-    MotionSubspace<S>& U = data.U[iu];
-    if (body.nv == 1) {
-      const spatial::Vec6<S> s = subspace.col(0);
-      const spatial::Vec6<S> Ui = IA * s;
-      const S D_inverse = 1.0 / s.dot(Ui);
-      const S ui = tau[body.v_index] - s.dot(pA);
-      U.col(0) = Ui;
-      data.D_inverse[iu](0, 0) = D_inverse;
-      data.u[iu][0] = ui;
-      if (body.parent == 0) continue;
-      const spatial::Mat6<S> Ia = IA - (D_inverse * Ui) * Ui.transpose();
-      const spatial::Vec6<S> pa = pA + Ia * data.velocity_product[iu] + Ui * (D_inverse * ui);
-      const auto parent = static_cast<std::size_t>(body.parent);
-      data.articulated_inertia[parent] += data.parent_to_body[iu].inverse_apply_inertia(Ia);
-      data.articulated_bias[parent] += data.parent_to_body[iu].inverse_apply_force(pa);
-      continue;
+    switch (model.body(i).nv) {
+      case 1: detail::aba_inward<1>(model, data, tau, i); break;
+      case 3: detail::aba_inward<3>(model, data, tau, i); break;
+      default: detail::aba_inward<6>(model, data, tau, i); break;
     }
-    U.noalias() = IA * subspace;
-    const JointMatrix<S> D = subspace.transpose() * U;
-    data.D_inverse[iu] = D.llt().solve(JointMatrix<S>::Identity(body.nv, body.nv));
-    data.u[iu] = tau.segment(body.v_index, body.nv);
-    data.u[iu].noalias() -= subspace.transpose() * pA;
-    if (body.parent == 0) continue;
-    const MotionSubspace<S> UD = U * data.D_inverse[iu];
-    spatial::Mat6<S> Ia = IA;
-    Ia.noalias() -= UD * U.transpose();
-    spatial::Vec6<S> pa = pA + Ia * data.velocity_product[iu];
-    pa.noalias() += UD * data.u[iu];
-    const auto parent = static_cast<std::size_t>(body.parent);
-    data.articulated_inertia[parent] += data.parent_to_body[iu].inverse_apply_inertia(Ia);
-    data.articulated_bias[parent] += data.parent_to_body[iu].inverse_apply_force(pa);
   }
   data.a_gravity[0] = -detail::spatial_gravity<S>(model);
   for (int i = 1; i < model.num_bodies(); ++i) {
-    const Body& body = model.body(i);
-    const auto iu = static_cast<std::size_t>(i);
-    spatial::Vec6<S>& ai = data.a_gravity[iu];
-    ai = data.parent_to_body[iu].apply_motion(data.a_gravity[static_cast<std::size_t>(body.parent)]) +
-         data.velocity_product[iu];
-    const MotionSubspace<S>& U = data.U[iu];
-    if (body.nv == 1) {
-      const S qdd = data.D_inverse[iu](0, 0) * (data.u[iu][0] - U.col(0).dot(ai));
-      data.ddq[body.v_index] = qdd;
-      ai += data.motion_subspace[iu].col(0) * qdd;
-      continue;
+    switch (model.body(i).nv) {
+      case 1: detail::aba_outward<1>(model, data, i); break;
+      case 3: detail::aba_outward<3>(model, data, i); break;
+      default: detail::aba_outward<6>(model, data, i); break;
     }
-    JointVector<S> rhs = data.u[iu];
-    rhs.noalias() -= U.transpose() * ai;
-    auto qdd = data.ddq.segment(body.v_index, body.nv);
-    qdd.noalias() = data.D_inverse[iu] * rhs;
-    ai.noalias() += data.motion_subspace[iu] * qdd;
   }
   return data.ddq;
 }
