@@ -298,8 +298,11 @@ TEST(SimBall, SampledSegmentsConserveEnergyAndLoseEsquaredAtImpacts) {
     const auto energy = seg.outputs().row(1);
     // Flight is conservative: energy is constant to the integration tolerance.
     EXPECT_LT((energy.array() - energy[0]).abs().maxCoeff(), 1e-6 * energy[0]);
-    // The height channel is the state's first coordinate.
+    // The height channel is the state's first coordinate; channels are found by name.
     EXPECT_LT((seg.outputs().row(0) - seg.states().row(0)).norm(), 1e-15);
+    EXPECT_EQ((seg.output("energy") - energy).norm(), 0.0);
+    EXPECT_EQ(seg.output("height")[seg.size() - 1], seg.states()(0, seg.size() - 1));
+    EXPECT_THROW(seg.output("torque"), gait::ConfigError);
     // Interior samples lie on the global grid k * sample_dt.
     for (Eigen::Index i = 1; i + 1 < seg.size(); ++i) {
       const double k = seg.time[i] / options.sample_dt;

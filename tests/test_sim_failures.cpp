@@ -251,6 +251,16 @@ TEST(SimFailures, SafetyLimitsEndTheRun) {
   }
 }
 
+// Starting exactly on a guard (released from rest: the apex guard v = 0 holds at t0) is not an
+// event; the next apex would be the first one.
+TEST(SimFailures, GuardAtZeroWhenASegmentStartsDoesNotFire) {
+  const FallingMass model;
+  const auto r = gait::sim::simulate(model, 0, 0.0, Vector2d(0.0, 0.0), Vector2d(g_earth, -1e9),
+                                     StopCondition::at_time(1.0));
+  EXPECT_EQ(r.stop_reason, StopReason::reached_stop_time);
+  EXPECT_EQ(r.num_events, 0);
+}
+
 TEST(SimFailures, BadOptionsAndInputsAreConfigErrors) {
   const FallingMass model;
   const VectorXd x0 = Vector2d(1.0, 0.0), p = Vector2d(g_earth, 0.0);

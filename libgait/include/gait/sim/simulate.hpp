@@ -8,6 +8,7 @@
 /// See docs/simulation.md.
 #include <Eigen/Dense>
 
+#include <algorithm>
 #include <memory>
 #include <optional>
 #include <string>
@@ -93,6 +94,14 @@ struct TrajectorySegment {
   }
   Eigen::Map<const Eigen::MatrixXd> outputs() const {
     return {output_data.data(), static_cast<Eigen::Index>(output_names.size()), size()};
+  }
+  /// One output channel over the segment (1 x N). Throws ConfigError for an unknown name.
+  Eigen::Map<const Eigen::RowVectorXd, 0, Eigen::InnerStride<>> output(const std::string& name) const {
+    const auto it = std::find(output_names.begin(), output_names.end(), name);
+    if (it == output_names.end())
+      throw ConfigError("no output channel '" + name + "' in domain '" + domain_name + "'");
+    const auto channels = static_cast<Eigen::Index>(output_names.size());
+    return {output_data.data() + (it - output_names.begin()), size(), Eigen::InnerStride<>(channels)};
   }
 };
 
