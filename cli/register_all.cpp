@@ -4,10 +4,16 @@ namespace gait::cli {
 
 // Add one line per subcommand (declared here, defined in cli/<name>.cpp).
 void register_model(CLI::App& app, Commands& commands);
+void register_export(CLI::App& app, Commands& commands);
+void register_plot(CLI::App& app, Commands& commands);
+void register_merge(CLI::App& app, Commands& commands);
 void register_all(CLI::App& app, Commands& commands) {
   (void)app;
   (void)commands;
   register_model(app, commands);
+  register_export(app, commands);
+  register_plot(app, commands);
+  register_merge(app, commands);
 }
 
 }  // namespace gait::cli

@@ -36,6 +36,12 @@ std::string csv_field(const std::string& text) {
   return quoted + "\"";
 }
 
+/// Appends ",value" or, for a quantity the row does not have, "," alone.
+void append_cell(std::string& row, bool present, double value) {
+  row += ',';
+  if (present) row += shortest(value);
+}
+
 std::string with_unit(const std::string& name, const std::string& unit) {
   return unit.empty() ? name : name + " [" + unit + "]";
 }
@@ -82,7 +88,10 @@ std::string trajectories_csv(const GaitTable& table) {
     }
 
   std::string csv;
-  for (std::size_t j = 0; j < header.size(); ++j) csv += (j ? "," : "") + csv_field(header[j]);
+  for (std::size_t j = 0; j < header.size(); ++j) {
+    if (j > 0) csv += ',';
+    csv += csv_field(header[j]);
+  }
   csv += "\n";
   for (const auto& segment : table.trajectories) {
     const Domain* domain = table.find_domain(segment.domain);
@@ -94,21 +103,21 @@ std::string trajectories_csv(const GaitTable& table) {
       std::string row = csv_field(segment.name) + "," + csv_field(segment.domain) + "," + shortest(segment.t[i]);
       const auto cells = [&](const Eigen::MatrixXd& m, std::size_t count) {
         for (std::size_t j = 0; j < count; ++j)
-          row += "," + (m.size() != 0 ? shortest(m(i, static_cast<Eigen::Index>(j))) : std::string());
+          append_cell(row, m.size() != 0, m.size() != 0 ? m(i, static_cast<Eigen::Index>(j)) : 0.0);
       };
       cells(segment.q, layout.coordinate_names.size());
       cells(segment.dq, layout.coordinate_names.size());
       if (has_u) cells(segment.u, layout.input_names.size());
       if (has_force) cells(segment.ground_force, layout.ground_force_names.size());
       for (std::size_t j = 0; j < outputs.size(); ++j)
-        row += "," + (segment.y.size() != 0 && output_column[j] >= 0 ? shortest(segment.y(i, output_column[j]))
-                                                                     : std::string());
+        append_cell(row, segment.y.size() != 0 && output_column[j] >= 0,
+                    segment.y.size() != 0 && output_column[j] >= 0 ? segment.y(i, output_column[j]) : 0.0);
       if (has_stick)
         for (std::size_t p = 0; p < layout.stick_point_names.size(); ++p) {
           const bool present = segment.stick_x.size() != 0;
           const auto column = static_cast<Eigen::Index>(p);
-          row += "," + (present ? shortest(segment.stick_x(i, column)) : std::string());
-          row += "," + (present ? shortest(segment.stick_z(i, column)) : std::string());
+          append_cell(row, present, present ? segment.stick_x(i, column) : 0.0);
+          append_cell(row, present, present ? segment.stick_z(i, column) : 0.0);
         }
       csv += row + "\n";
     }

@@ -97,8 +97,8 @@ std::string tick_label(double value, double step) {
     const int decimals = std::clamp(static_cast<int>(-std::floor(std::log10(step) + 1e-9)), 0, 10);
     std::snprintf(buffer, sizeof buffer, "%.*f", decimals, value);
   }
-  std::string text = buffer;
-  if (text.find_first_not_of("-0.") == std::string::npos) text = "0";  // no "-0.00"
+  std::string text(buffer);
+  if (text.find_first_not_of("-0.") == std::string::npos) return std::string(1, '0');  // no "-0.00"
   return text;
 }
 
