@@ -86,7 +86,7 @@ struct Prepared {
 };
 
 Prepared prepare(const char* who, const MatrixXd& A, const MatrixXd& B, const MatrixXd& Q, const MatrixXd& R,
-                 const MatrixXd& N_in, const DareOptions& options) {
+                 const MatrixXd& N_in) {
   check_shapes(who, A, B, Q, R, N_in);
   Prepared p;
   p.A = A;
@@ -117,15 +117,34 @@ Prepared prepare(const char* who, const MatrixXd& A, const MatrixXd& B, const Ma
     msg << who << ": the cost [Q N; N' R] is not positive semidefinite (Q - N R^-1 N' has eigenvalue " << h_min << ")";
     throw ConfigError(msg.str());
   }
+  return p;
+}
+
+// Names the reason a solver failed when it is one of the standing assumptions: an unstable
+// mode no input reaches, or one the cost does not see. PBH tests cost an SVD per unstable
+// mode, so they run only after a failure (a successful result is verified directly).
+void diagnose(const char* who, const Prepared& p, const DareOptions& options) {
   if (auto mode = first_rank_deficient_mode(p.A_bar, p.B, true, options.rank_tolerance, options.unit_circle_margin))
     throw ConfigError(std::string(who) + ": (A, B) is not stabilisable: the mode at lambda = " + format(*mode) +
                       " is not asymptotically stable and no input reaches it");
   if (auto mode = first_rank_deficient_mode(p.A_bar, symmetric_square_root(p.H), false, options.rank_tolerance,
                                             options.unit_circle_margin))
     throw ConfigError(std::string(who) + ": the cost does not detect the mode at lambda = " + format(*mode) +
-                      " of A (not asymptotically stable and unweighted by Q - N R^-1 N'), so no unique "
-                      "stabilising solution is computed; weight that mode in Q");
-  return p;
+                      " of A (not asymptotically stable and unweighted by Q - N R^-1 N'), so there is no "
+                      "stabilising solution to compute; weight that mode in Q");
+}
+
+// Runs a solver; on failure, a violated assumption is reported as such (ConfigError), any other
+// failure is passed on.
+template <typename Solve>
+DareSolution run_diagnosed(const char* who, const Prepared& p, const DareOptions& options, Solve&& solve) {
+  try {
+    return solve();
+  } catch (const Error& e) {
+    if (e.code() != ExitCode::failure) throw;
+    diagnose(who, p, options);
+    throw;
+  }
 }
 
 DareSolution finish(const char* who, const Prepared& p, MatrixXd P, int iterations) {
@@ -180,7 +199,10 @@ MatrixXd solve_stein(const MatrixXd& closed_loop, const MatrixXd& W) {
 // the defect itself restore it. Corrections are kept only while the defect shrinks.
 MatrixXd refine(const Prepared& p, MatrixXd P, int& steps) {
   double defect_norm = dare_defect(p, P).norm();
-  for (steps = 0; steps < 4; ++steps) {
+  steps = 0;
+  // Already at round-off level: a correction cannot improve it.
+  if (defect_norm <= 64 * std::numeric_limits<double>::epsilon() * P.norm()) return P;
+  for (; steps < 4; ++steps) {
     const MatrixXd K = lqr_gain(p.A, p.B, p.R, p.N, P);
     const MatrixXd closed_loop = p.A + p.B * K;
     const MatrixXd correction = solve_stein(closed_loop, dare_defect(p, P));
@@ -191,6 +213,69 @@ MatrixXd refine(const Prepared& p, MatrixXd P, int& steps) {
     defect_norm = candidate_norm;
   }
   return P;
+}
+
+DareSolution solve_by_doubling(const Prepared& p, const DareOptions& options) {
+  const Index n = p.A.rows();
+  const MatrixXd identity = MatrixXd::Identity(n, n);
+  MatrixXd Ak = p.A_bar, Gk = p.G, Hk = p.H;
+  double previous_change = std::numeric_limits<double>::infinity();
+  for (int k = 1; k <= options.max_doublings; ++k) {
+    // I + G_k H_k has real eigenvalues >= 1 (G_k, H_k >= 0): LU with partial pivoting suffices.
+    const Eigen::PartialPivLU<MatrixXd> w(identity + Gk * Hk);
+    const MatrixXd w_inv_a = w.solve(Ak);
+    const MatrixXd w_inv_g = w.solve(Gk);
+    MatrixXd H_next = Hk + Ak.transpose() * Hk * w_inv_a;
+    MatrixXd G_next = Gk + Ak * w_inv_g * Ak.transpose();
+    Ak = (Ak * w_inv_a).eval();
+    symmetrize(H_next);
+    symmetrize(G_next);
+    if (!H_next.allFinite() || !G_next.allFinite() || !Ak.allFinite())
+      throw Error(ExitCode::failure, "solve_dare: the doubling iteration overflowed");
+    const double change = relative_change(H_next, Hk);
+    Hk = std::move(H_next);
+    Gk = std::move(G_next);
+    // Quadratic convergence: once the change is tiny, a change that no longer shrinks is round-off.
+    if (change <= options.tolerance || (change <= std::sqrt(options.tolerance) && change >= previous_change)) {
+      int corrections = 0;
+      if (options.refine) Hk = refine(p, Hk, corrections);
+      DareSolution solution = finish("solve_dare", p, Hk, k);
+      solution.refinement_steps = corrections;
+      return solution;
+    }
+    previous_change = change;
+  }
+  throw Error(ExitCode::failure, "solve_dare: no convergence in " + std::to_string(options.max_doublings) +
+                                     " doublings (closed loop on the unit circle?)");
+}
+
+DareSolution solve_by_iteration(const Prepared& p, const DareOptions& options) {
+  const Index n = p.A.rows();
+  MatrixXd P = MatrixXd::Zero(n, n);
+  const MatrixXd At = p.A.transpose();
+  // Linear convergence: the change falls geometrically until round-off; stagnation below
+  // sqrt(tolerance) for many steps is that floor.
+  double best_change = std::numeric_limits<double>::infinity();
+  int steps_since_best = 0;
+  for (int k = 1; k <= options.max_iterations; ++k) {
+    const MatrixXd PA = P * p.A, PB = P * p.B;
+    const MatrixXd S = p.R + p.B.transpose() * PB;
+    const MatrixXd M = p.B.transpose() * PA + p.N.transpose();
+    MatrixXd P_next = At * PA - M.transpose() * S.llt().solve(M) + p.Q;
+    symmetrize(P_next);
+    if (!P_next.allFinite()) throw Error(ExitCode::failure, "solve_dare_by_iteration: the iteration overflowed");
+    const double change = relative_change(P_next, P);
+    P = std::move(P_next);
+    if (change <= options.tolerance) return finish("solve_dare_by_iteration", p, P, k);
+    if (change < best_change) {
+      best_change = change;
+      steps_since_best = 0;
+    } else if (++steps_since_best > 200 && best_change <= std::sqrt(options.tolerance)) {
+      return finish("solve_dare_by_iteration", p, P, k);
+    }
+  }
+  throw Error(ExitCode::failure, "solve_dare_by_iteration: no convergence in " +
+                                     std::to_string(options.max_iterations) + " steps");
 }
 
 }  // namespace
@@ -222,69 +307,14 @@ double dare_relative_residual(const MatrixXd& A, const MatrixXd& B, const Matrix
 
 DareSolution solve_dare(const MatrixXd& A, const MatrixXd& B, const MatrixXd& Q, const MatrixXd& R,
                         const MatrixXd& N, const DareOptions& options) {
-  const Prepared p = prepare("solve_dare", A, B, Q, R, N, options);
-  const Index n = A.rows();
-  const MatrixXd identity = MatrixXd::Identity(n, n);
-  MatrixXd Ak = p.A_bar, Gk = p.G, Hk = p.H;
-  double previous_change = std::numeric_limits<double>::infinity();
-  for (int k = 1; k <= options.max_doublings; ++k) {
-    const Eigen::PartialPivLU<MatrixXd> w(identity + Gk * Hk);
-    const MatrixXd w_inv_a = w.solve(Ak);
-    const MatrixXd w_inv_g = w.solve(Gk);
-    MatrixXd H_next = Hk + Ak.transpose() * Hk * w_inv_a;
-    MatrixXd G_next = Gk + Ak * w_inv_g * Ak.transpose();
-    Ak = (Ak * w_inv_a).eval();
-    symmetrize(H_next);
-    symmetrize(G_next);
-    if (!H_next.allFinite() || !G_next.allFinite() || !Ak.allFinite())
-      throw Error(ExitCode::failure, "solve_dare: the doubling iteration overflowed");
-    const double change = relative_change(H_next, Hk);
-    Hk = std::move(H_next);
-    Gk = std::move(G_next);
-    // Quadratic convergence: once the change is tiny, a change that no longer shrinks is round-off.
-    if (change <= options.tolerance || (change <= std::sqrt(options.tolerance) && change >= previous_change)) {
-      int corrections = 0;
-      symmetrize(Hk);
-      if (options.refine && Hk.allFinite()) Hk = refine(p, Hk, corrections);
-      DareSolution solution = finish("solve_dare", p, Hk, k);
-      solution.refinement_steps = corrections;
-      return solution;
-    }
-    previous_change = change;
-  }
-  throw Error(ExitCode::failure, "solve_dare: no convergence in " + std::to_string(options.max_doublings) +
-                                     " doublings (closed loop on the unit circle?)");
+  const Prepared p = prepare("solve_dare", A, B, Q, R, N);
+  return run_diagnosed("solve_dare", p, options, [&] { return solve_by_doubling(p, options); });
 }
 
 DareSolution solve_dare_by_iteration(const MatrixXd& A, const MatrixXd& B, const MatrixXd& Q, const MatrixXd& R,
                                      const MatrixXd& N, const DareOptions& options) {
-  const Prepared p = prepare("solve_dare_by_iteration", A, B, Q, R, N, options);
-  const Index n = A.rows();
-  MatrixXd P = MatrixXd::Zero(n, n);
-  const MatrixXd At = p.A.transpose();
-  // Linear convergence: the change falls geometrically until round-off; stagnation below
-  // sqrt(tolerance) for many steps is that floor.
-  double best_change = std::numeric_limits<double>::infinity();
-  int steps_since_best = 0;
-  for (int k = 1; k <= options.max_iterations; ++k) {
-    const MatrixXd PA = P * p.A, PB = P * p.B;
-    const MatrixXd S = p.R + p.B.transpose() * PB;
-    const MatrixXd M = p.B.transpose() * PA + p.N.transpose();
-    MatrixXd P_next = At * PA - M.transpose() * S.llt().solve(M) + p.Q;
-    symmetrize(P_next);
-    if (!P_next.allFinite()) throw Error(ExitCode::failure, "solve_dare_by_iteration: the iteration overflowed");
-    const double change = relative_change(P_next, P);
-    P = std::move(P_next);
-    if (change <= options.tolerance) return finish("solve_dare_by_iteration", p, P, k);
-    if (change < best_change) {
-      best_change = change;
-      steps_since_best = 0;
-    } else if (++steps_since_best > 200 && best_change <= std::sqrt(options.tolerance)) {
-      return finish("solve_dare_by_iteration", p, P, k);
-    }
-  }
-  throw Error(ExitCode::failure, "solve_dare_by_iteration: no convergence in " +
-                                     std::to_string(options.max_iterations) + " steps");
+  const Prepared p = prepare("solve_dare_by_iteration", A, B, Q, R, N);
+  return run_diagnosed("solve_dare_by_iteration", p, options, [&] { return solve_by_iteration(p, options); });
 }
 
 bool is_stabilizable(const MatrixXd& A, const MatrixXd& B, double rank_tolerance, double unit_circle_margin) {

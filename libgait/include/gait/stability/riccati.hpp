@@ -25,11 +25,16 @@
 /// solve_dare_by_iteration is the independent, slow check: the Riccati difference equation
 /// from P₀ = 0, which converges linearly (rate ρ(A+BK)²).
 ///
-/// Errors: sizes that do not fit → std::invalid_argument. R not symmetric positive definite,
-/// Q or R not symmetric, [Q N; Nᵀ R] not positive semidefinite, (A, B) not stabilisable or
-/// (Q − N R⁻¹Nᵀ, A − B R⁻¹Nᵀ) not detectable → gait::ConfigError naming the offending mode.
-/// No convergence within the iteration limit, or a result that does not stabilise →
-/// gait::Error (ExitCode::failure). A result is never returned silently wrong.
+/// Errors: sizes that do not fit → std::invalid_argument. Q or R not symmetric, R not positive
+/// definite, [Q N; Nᵀ R] not positive semidefinite → gait::ConfigError, checked up front.
+/// (A, B) not stabilisable or (Q − N R⁻¹Nᵀ, A − B R⁻¹Nᵀ) not detectable → gait::ConfigError
+/// naming the offending mode. Those PBH tests cost one SVD per mode on or outside the unit
+/// circle, so they run only when a solve fails; every returned result is verified instead (finite,
+/// A + BK strictly stable), and with either assumption violated no result passes that check
+/// (no stabilising gain exists, or the cost leaves the unseen unstable mode alone). Other
+/// failures (no convergence within the limit, overflow, a non-stabilising result with both
+/// assumptions holding, e.g. a pencil eigenvalue on the unit circle) → gait::Error
+/// (ExitCode::failure). A result is never returned silently wrong.
 #include <Eigen/Dense>
 
 #include <complex>
@@ -45,8 +50,8 @@ struct DareOptions {
   /// Stop when ‖P_{k+1} − P_k‖_F ≤ tolerance ‖P_{k+1}‖_F (or when the change stagnates at
   /// round-off level below sqrt(tolerance)).
   double tolerance = 1e-14;
-  /// PBH rank tests: a mode is uncontrollable/unobservable when the smallest singular value of
-  /// the normalised PBH matrix is below this.
+  /// PBH rank tests (run after a failure): a mode is uncontrollable/unobservable when the smallest
+  /// singular value of the normalised PBH matrix is below this.
   double rank_tolerance = 1e-10;
   /// Modes with |λ| ≥ 1 − unit_circle_margin count as not asymptotically stable.
   double unit_circle_margin = 1.5e-8;
