@@ -132,6 +132,24 @@ TEST_F(SpatialTest, InertiaTransformIsCongruence) {
   EXPECT_NEAR(X.apply_motion(v).dot(X.apply_inertia(I) * X.apply_motion(v)), v.dot(I * v), 1e-12);
 }
 
+TEST_F(SpatialTest, StructuredInertiaTransformMatchesGeneral) {
+  using gait::spatial::RotationStructure;
+  const Mat6d I = random_inertia().matrix();
+  const Eigen::Vector3d r = random_vector3();
+  for (const double angle : {0.7, -2.1}) {
+    const std::pair<Transform<double>, RotationStructure> cases[] = {
+        {gait::spatial::rotation_x(angle), RotationStructure::about_x},
+        {gait::spatial::rotation_y(angle), RotationStructure::about_y},
+        {gait::spatial::rotation_z(angle), RotationStructure::about_z},
+        {Transform<double>::identity(), RotationStructure::identity}};
+    for (const auto& [rotation, structure] : cases) {
+      const Transform<double> X = rotation * gait::spatial::translation(r);  // X_J X_T
+      EXPECT_LT((X.inverse_apply_inertia(I, structure) - X.motion_matrix().transpose() * I * X.motion_matrix()).norm(),
+                1e-12);
+    }
+  }
+}
+
 TEST_F(SpatialTest, InertiaAboutOriginEqualsCentroidalInertiaMoved) {
   // The inertia at the body origin is the centroidal one brought back from a frame at the COM.
   Inertia inertia = random_inertia();

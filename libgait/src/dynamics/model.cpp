@@ -98,6 +98,19 @@ int Model::add_body(int parent_body, JointType type, const Eigen::Vector3d& axis
   body.axis = uses_axis ? axis : Eigen::Vector3d::UnitZ();
   body.placement = joint_placement_in_parent;
   body.placement_rotates = !E.isIdentity(0.0);
+  if (!body.placement_rotates) {
+    const auto about = [&](const Eigen::Vector3d& unit) { return body.axis == unit || body.axis == -unit; };
+    if (type == JointType::prismatic)
+      body.parent_rotation = spatial::RotationStructure::identity;
+    else if (type == JointType::planar)
+      body.parent_rotation = spatial::RotationStructure::about_y;
+    else if (type == JointType::revolute && about(Eigen::Vector3d::UnitX()))
+      body.parent_rotation = spatial::RotationStructure::about_x;
+    else if (type == JointType::revolute && about(Eigen::Vector3d::UnitY()))
+      body.parent_rotation = spatial::RotationStructure::about_y;
+    else if (type == JointType::revolute && about(Eigen::Vector3d::UnitZ()))
+      body.parent_rotation = spatial::RotationStructure::about_z;
+  }
   body.inertia = inertia;
   body.inertia.inertia_about_com = 0.5 * (Ic + Ic.transpose());
   body.spatial_inertia = body.inertia.matrix();
@@ -145,18 +158,14 @@ bool Model::has_point(const std::string& name) const {
   return std::any_of(points_.begin(), points_.end(), [&](const Point& p) { return p.name == name; });
 }
 
-const Body& Model::body(int i) const {
-  if (i < 0 || i >= num_bodies())
-    throw std::invalid_argument("Model::body: expected an index in [0, " + std::to_string(num_bodies() - 1) +
-                                "], got " + std::to_string(i));
-  return bodies_[static_cast<std::size_t>(i)];
+void Model::throw_bad_body(int i) const {
+  throw std::invalid_argument("Model::body: expected an index in [0, " + std::to_string(num_bodies() - 1) +
+                              "], got " + std::to_string(i));
 }
 
-const Point& Model::point(int k) const {
-  if (k < 0 || k >= num_points())
-    throw std::invalid_argument("Model::point: expected an index in [0, " + std::to_string(num_points() - 1) +
-                                "], got " + std::to_string(k));
-  return points_[static_cast<std::size_t>(k)];
+void Model::throw_bad_point(int k) const {
+  throw std::invalid_argument("Model::point: expected an index in [0, " + std::to_string(num_points() - 1) +
+                              "], got " + std::to_string(k));
 }
 
 bool Model::is_ancestor(int ancestor, int body) const {

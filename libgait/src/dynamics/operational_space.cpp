@@ -74,7 +74,7 @@ void inward_step(const Model& model, const std::vector<std::vector<int>>& descen
   // Lᵀ = 1 − I^A K = 1 − U D Φᵀ (eq. 37); Lᵀ I^A is the articulated inertia handed to the parent.
   Mat6 Ia = IA;
   Ia.noalias() -= UD * U.transpose();
-  os.articulated_inertia[pu] += X.inverse_apply_inertia(Ia);
+  os.articulated_inertia[pu] += X.inverse_apply_inertia(Ia, body.parent_rotation);
   Vec6 carried = os.articulated_bias[iu];
   carried.noalias() += IA * d.velocity_product[iu];
   const Eigen::Matrix<double, NV, 1> along = Phi.transpose() * carried;
@@ -349,10 +349,14 @@ OperationalSpaceQuantities operational_space_direct(const Model& model, Data<dou
                                 std::to_string(model.num_bodies() - 1) + "], got " + std::to_string(task_body));
   const int n = model.nv();
   const Eigen::MatrixXd H = crba(model, data, q);
+  // One kinematics pass serves the bias, the Jacobians and the J̇ v terms.
   const Eigen::VectorXd nle = nonlinear_effects(model, data, q, v);
+  detail::acceleration_pass<double>(model, data, nullptr, Vec6::Zero(), data.a);
   Eigen::Matrix<double, 6, Eigen::Dynamic> Jt(6, n);
-  body_jacobian(model, data, q, task_body, Jt);
-  const Vec6 jt_dot_v = task_bias_acceleration(model, data, q, v, task_body);
+  detail::body_jacobian_from_placements<double>(model, data, task_body, Jt);
+  const auto tu = static_cast<std::size_t>(task_body);
+  Vec6 jt_dot_v = data.a[tu];
+  jt_dot_v.tail<3>() += data.v[tu].head<3>().cross(data.v[tu].tail<3>());
   const Eigen::LLT<Eigen::MatrixXd> H_factor(H);
   const Eigen::MatrixXd Hinv_JtT = H_factor.solve(Jt.transpose());  // H⁻¹ J_tᵀ (n × 6)
 
@@ -373,9 +377,9 @@ OperationalSpaceQuantities operational_space_direct(const Model& model, Data<dou
   for (std::size_t k = 0; k < contact_points.size(); ++k) {
     const int point = contact_points[k];
     detail::require_point(model, "operational_space_direct", point);
-    point_jacobian(model, data, q, point, Jp);
+    detail::point_jacobian_from_placements<double>(model, data, point, Jp);
     Jc.middleRows(3 * static_cast<Eigen::Index>(k), 3) = Jp;
-    jc_dot_v.segment<3>(3 * static_cast<Eigen::Index>(k)) = point_jdot_v(model, data, q, v, point);
+    jc_dot_v.segment<3>(3 * static_cast<Eigen::Index>(k)) = point_acceleration(model, data, point);
   }
   const Eigen::MatrixXd Hinv_JcT = H_factor.solve(Jc.transpose());                // H⁻¹ J_cᵀ (n × m)
   const Eigen::MatrixXd Lambda_c = (Jc * Hinv_JcT).inverse();                    // Λ_c (m × m)

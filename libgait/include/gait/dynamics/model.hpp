@@ -50,6 +50,9 @@ struct Body {
   spatial::Inertia inertia;                                ///< about the body frame, body axes
   Eigen::Matrix<double, 6, 6> spatial_inertia = Eigen::Matrix<double, 6, 6>::Zero();  ///< inertia.matrix()
   bool placement_rotates = false;  ///< placement.E is not the identity (a shortcut for the recursions)
+  /// Structure of the rotation of ^iX_λ(i) = X_J X_T (about one axis for a revolute joint about
+  /// a coordinate axis with an unrotated placement; lets inertia transforms skip zeros).
+  spatial::RotationStructure parent_rotation = spatial::RotationStructure::general;
   int q_index = 0, v_index = 0;  ///< first coordinate of this joint in q and in v
   int nq = 0, nv = 0;
 };
@@ -95,8 +98,14 @@ class Model {
 
   /// Body i (0 ≤ i < num_bodies(); body 0 is the world: no joint, zero inertia). Throws
   /// std::invalid_argument when out of range.
-  const Body& body(int i) const;
-  const Point& point(int k) const;
+  const Body& body(int i) const {
+    if (i < 0 || i >= num_bodies()) throw_bad_body(i);
+    return bodies_[static_cast<std::size_t>(i)];
+  }
+  const Point& point(int k) const {
+    if (k < 0 || k >= num_points()) throw_bad_point(k);
+    return points_[static_cast<std::size_t>(k)];
+  }
   const std::vector<Body>& bodies() const { return bodies_; }
   const std::vector<Point>& points() const { return points_; }
   /// Gravitational acceleration, world frame (m/s²).
@@ -107,6 +116,9 @@ class Model {
   int depth() const;
 
  private:
+  [[noreturn]] void throw_bad_body(int i) const;
+  [[noreturn]] void throw_bad_point(int k) const;
+
   Eigen::Vector3d gravity_;
   std::vector<Body> bodies_;
   std::vector<Point> points_;

@@ -70,6 +70,10 @@ Vec6<S> cross_force(const Vec6<S>& v, const Vec6<S>& f) {
   return out;
 }
 
+/// What a caller knows about a transform's rotation E, so that inertia transforms can skip
+/// work: a rotation about one coordinate axis touches only two rows and columns.
+enum class RotationStructure { general, about_x, about_y, about_z, identity };
+
 /// A Plücker coordinate transform from frame A to frame B, X = plx(E, r) = [E 0; −E r̂ E]:
 /// E (3×3, orthonormal) maps A-coordinates of a 3-vector to B-coordinates, r is the origin of B
 /// expressed in A coordinates. It maps motion vectors: v_B = X v_A; forces map with
@@ -112,8 +116,9 @@ struct Transform {
     return out;
   }
   /// Xᵀ I X: a spatial inertia (or articulated inertia, any symmetric 6×6 force-from-motion map)
-  /// expressed in B, brought back to A. Uses the block structure instead of two 6×6 products.
-  Mat6<S> inverse_apply_inertia(const Mat6<S>& I) const;
+  /// expressed in B, brought back to A. Uses the block structure instead of two 6×6 products;
+  /// `structure` (a promise about E, not checked) lets it skip the zeros of E.
+  Mat6<S> inverse_apply_inertia(const Mat6<S>& I, RotationStructure structure = RotationStructure::general) const;
   /// X* I X⁻¹: a spatial inertia expressed in A, expressed in B.
   Mat6<S> apply_inertia(const Mat6<S>& I) const { return inverse().inverse_apply_inertia(I); }
 
@@ -161,21 +166,57 @@ Mat3<S> rotate_block(const Mat3<S>& E, const Mat3<S>& M) {
   out.noalias() = E.transpose().lazyProduct(ME);
   return out;
 }
+/// Eᵀ M E for E a rotation about coordinate axis k: with (a, b) the next two axes in cyclic
+/// order, c = E_aa = E_bb and s = E_ab = −E_ba, only rows and columns a, b mix.
+template <int k, class S>
+Mat3<S> rotate_block_about_axis(const Mat3<S>& E, const Mat3<S>& M) {
+  constexpr int a = (k + 1) % 3, b = (k + 2) % 3;
+  const S c = E(a, a), s = E(a, b);
+  Mat3<S> N;  // N = Eᵀ M
+  for (int j = 0; j < 3; ++j) {
+    N(k, j) = M(k, j);
+    N(a, j) = c * M(a, j) - s * M(b, j);
+    N(b, j) = s * M(a, j) + c * M(b, j);
+  }
+  Mat3<S> out;  // out = N E
+  for (int i = 0; i < 3; ++i) {
+    out(i, k) = N(i, k);
+    out(i, a) = c * N(i, a) - s * N(i, b);
+    out(i, b) = s * N(i, a) + c * N(i, b);
+  }
+  return out;
+}
+template <class S>
+Mat3<S> rotate_block(const Mat3<S>& E, const Mat3<S>& M, RotationStructure structure) {
+  switch (structure) {
+    case RotationStructure::identity: return M;
+    case RotationStructure::about_x: return rotate_block_about_axis<0, S>(E, M);
+    case RotationStructure::about_y: return rotate_block_about_axis<1, S>(E, M);
+    case RotationStructure::about_z: return rotate_block_about_axis<2, S>(E, M);
+    case RotationStructure::general: break;
+  }
+  return rotate_block<S>(E, M);
+}
 }  // namespace detail
 
 template <class S>
-Mat6<S> Transform<S>::inverse_apply_inertia(const Mat6<S>& I) const {
+Mat6<S> Transform<S>::inverse_apply_inertia(const Mat6<S>& I, RotationStructure structure) const {
   // Xᵀ I X with X = diag(E, E) T, T = [1 0; −r̂ 1]: rotate the blocks of I = [A B; Bᵀ C], then
   // shift: Tᵀ [A B; Bᵀ C] T = [A − B r̂ + r̂ Bᵀ − r̂ C r̂, B + r̂ C; (B + r̂ C)ᵀ, C].
-  // With K = r̂ Bᵀ and W = r̂ C (and B r̂ = −Kᵀ, −W r̂ = (r̂ Wᵀ)ᵀ) everything is cross products.
-  const Mat3<S> A = detail::rotate_block<S>(E, I.template topLeftCorner<3, 3>());
-  const Mat3<S> B = detail::rotate_block<S>(E, I.template topRightCorner<3, 3>());
-  const Mat3<S> C = detail::rotate_block<S>(E, I.template bottomRightCorner<3, 3>());
-  const Mat3<S> K = detail::cross_columns<S>(r, B.transpose());
-  const Mat3<S> W = detail::cross_columns<S>(r, C);
-  const Mat3<S> top_right = B + W;
+  const Mat3<S> A = detail::rotate_block<S>(E, I.template topLeftCorner<3, 3>(), structure);
+  const Mat3<S> B = detail::rotate_block<S>(E, I.template topRightCorner<3, 3>(), structure);
+  const Mat3<S> C = detail::rotate_block<S>(E, I.template bottomRightCorner<3, 3>(), structure);
+  // TL = A + r̂ Bᵀ − (B + r̂ C) r̂: every product with r̂ is a cross product of a row or column.
+  const Mat3<S> top_right = B + detail::cross_columns<S>(r, C);
   Mat6<S> out;
-  out.template topLeftCorner<3, 3>() = A + K + K.transpose() + detail::cross_columns<S>(r, W.transpose()).transpose();
+  for (int i = 0; i < 3; ++i) {
+    const Vec3<S> k = r.cross(Vec3<S>(B.row(i).transpose()));  // column i of r̂ Bᵀ
+    for (int j = 0; j < 3; ++j) out(j, i) = A(j, i) + k[j];
+  }
+  for (int i = 0; i < 3; ++i) {
+    const Vec3<S> y = r.cross(Vec3<S>(top_right.row(i).transpose()));  // −(row i of top_right r̂)
+    for (int j = 0; j < 3; ++j) out(i, j) += y[j];
+  }
   out.template topRightCorner<3, 3>() = top_right;
   out.template bottomLeftCorner<3, 3>() = top_right.transpose();
   out.template bottomRightCorner<3, 3>() = C;

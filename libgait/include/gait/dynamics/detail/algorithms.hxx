@@ -225,11 +225,11 @@ spatial::Vec3<S> point_acceleration(const Model& model, const Data<S>& data, int
                                                  data.a[static_cast<std::size_t>(point.body)]);
 }
 
+namespace detail {
+/// The point Jacobian from the placements already in data (forward_kinematics done).
 template <class S>
-void point_jacobian(const Model& model, Data<S>& data, const InVector<S>& q, int point_id,
-                    Eigen::Matrix<S, 3, Eigen::Dynamic>& J) {
-  detail::require_point(model, "point_jacobian", point_id);
-  forward_kinematics<S>(model, data, q);
+void point_jacobian_from_placements(const Model& model, const Data<S>& data, int point_id,
+                                    Eigen::Matrix<S, 3, Eigen::Dynamic>& J) {
   J.setZero(3, model.nv());
   const spatial::Vec3<S> p = point_position<S>(model, data, point_id);
   for (int j = model.point(point_id).body; j > 0; j = model.body(j).parent) {
@@ -240,6 +240,30 @@ void point_jacobian(const Model& model, Data<S>& data, const InVector<S>& q, int
       J.col(model.body(j).v_index + k) = column.template tail<3>() + column.template head<3>().cross(p);
     }
   }
+}
+
+/// The body Jacobian from the placements already in data (forward_kinematics done).
+template <class S>
+void body_jacobian_from_placements(const Model& model, const Data<S>& data, int body,
+                                   Eigen::Matrix<S, 6, Eigen::Dynamic>& J) {
+  J.setZero(6, model.nv());
+  for (int j = body; j > 0; j = model.body(j).parent) {
+    const auto ju = static_cast<std::size_t>(j);
+    const spatial::Transform<S> X =
+        data.world_to_body[static_cast<std::size_t>(body)] * data.world_to_body[ju].inverse();
+    const MotionSubspace<S>& subspace = data.motion_subspace[ju];
+    for (Eigen::Index k = 0; k < subspace.cols(); ++k)
+      J.col(model.body(j).v_index + k) = X.apply_motion(subspace.col(k));
+  }
+}
+}  // namespace detail
+
+template <class S>
+void point_jacobian(const Model& model, Data<S>& data, const InVector<S>& q, int point_id,
+                    Eigen::Matrix<S, 3, Eigen::Dynamic>& J) {
+  detail::require_point(model, "point_jacobian", point_id);
+  forward_kinematics<S>(model, data, q);
+  detail::point_jacobian_from_placements<S>(model, data, point_id, J);
 }
 
 template <class S>
@@ -256,15 +280,7 @@ void body_jacobian(const Model& model, Data<S>& data, const InVector<S>& q, int 
                    Eigen::Matrix<S, 6, Eigen::Dynamic>& J) {
   detail::require_body(model, "body_jacobian", body);
   forward_kinematics<S>(model, data, q);
-  J.setZero(6, model.nv());
-  for (int j = body; j > 0; j = model.body(j).parent) {
-    const auto ju = static_cast<std::size_t>(j);
-    const spatial::Transform<S> X =
-        data.world_to_body[static_cast<std::size_t>(body)] * data.world_to_body[ju].inverse();
-    const MotionSubspace<S>& subspace = data.motion_subspace[ju];
-    for (Eigen::Index k = 0; k < subspace.cols(); ++k)
-      J.col(model.body(j).v_index + k) = X.apply_motion(subspace.col(k));
-  }
+  detail::body_jacobian_from_placements<S>(model, data, body, J);
 }
 
 template <class S>
@@ -309,7 +325,7 @@ const MatrixX<S>& crba(const Model& model, Data<S>& data, const InVector<S>& q) 
     }
     if (body.parent > 0)
       data.composite_inertia[static_cast<std::size_t>(body.parent)] +=
-          data.parent_to_body[iu].inverse_apply_inertia(data.composite_inertia[iu]);
+          data.parent_to_body[iu].inverse_apply_inertia(data.composite_inertia[iu], body.parent_rotation);
   }
   return data.M;
 }
@@ -350,7 +366,7 @@ void aba_inward(const Model& model, Data<S>& data, const VectorX<S>& tau, int i)
   pa.noalias() += Ia * data.velocity_product[iu];
   pa.noalias() += UD * u;
   const auto parent = static_cast<std::size_t>(body.parent);
-  data.articulated_inertia[parent] += data.parent_to_body[iu].inverse_apply_inertia(Ia);
+  data.articulated_inertia[parent] += data.parent_to_body[iu].inverse_apply_inertia(Ia, body.parent_rotation);
   data.articulated_bias[parent] += data.parent_to_body[iu].inverse_apply_force(pa);
 }
 
