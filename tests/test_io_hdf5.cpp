@@ -343,8 +343,8 @@ TEST(GaitTableHdf5, FailedWriteLeavesExistingFileByteIdentical) {
   gait::io::write_gait_table(synthetic_gait_table(small), path);
   const std::string before = read_bytes(path);
 
-  // 1. HDF5 fails part-way: the file-size limit makes writes beyond 64 kB fail (EFBIG), as a
-  //    full disk would.
+  // 1. Writing fails part-way: the file-size limit makes writes beyond 64 kB fail (EFBIG), as
+  //    a full disk would.
   gait::test::SyntheticOptions big;
   big.stance_samples = 4000;
   big.flight_samples = 3000;
@@ -369,7 +369,7 @@ TEST(GaitTableHdf5, FailedWriteLeavesExistingFileByteIdentical) {
   EXPECT_EQ(read_bytes(path), before);
   EXPECT_TRUE(other_files(dir, {"gait.h5"}).empty()) << "temporary file left behind";
 
-  // 2. A name that cannot be stored is found while writing: same guarantee.
+  // 2. A name that cannot be stored is found while building the file: same guarantee.
   GaitTable bad_name = synthetic_gait_table(small);
   bad_name.trajectories.push_back(synthetic_gait_table().trajectories.front());
   bad_name.trajectories.back().name = "a/b";

@@ -152,11 +152,12 @@ void validate_library(const GaitLibrary& library, const std::string& context) {
 void write_gait_library(const GaitLibrary& library, const std::filesystem::path& path) {
   const std::string label = detail::quoted(path);
   validate_library(library, "gait library for " + label);
-  const h5::ErrorSilencer silence;
-  write_file_atomically(path, [&](const std::filesystem::path& temporary) {
+  std::string image;
+  {
+    const h5::ErrorSilencer silence;
     const h5::Writer w(label);
-    Id file = w.create_file(temporary);
-    const Place root{file.get(), "/"};
+    h5::MemoryFile file(w, path.string());
+    const Place root{file.id(), "/"};
     w.attr_string(root, "schema", kGaitLibrarySchema);
     w.attr_int(root, "schema_version", kGaitLibrarySchemaVersion);
     w.attr_string(root, "toolkit_version", kVersion);
@@ -181,8 +182,9 @@ void write_gait_library(const GaitLibrary& library, const std::filesystem::path&
         w.attr_double(gait_at, "speed", library.speeds[i]);
       }
     }
-    detail::close_written_file(w, file);
-  });
+    image = file.finish();
+  }
+  write_text_atomically(path, image);
 }
 
 namespace {

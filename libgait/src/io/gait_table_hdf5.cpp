@@ -569,23 +569,21 @@ std::string quoted(const std::filesystem::path& path) {
   return text;
 }
 
-void close_written_file(const h5::Writer& w, h5::Id& file) {
-  if (H5Fflush(file.get(), H5F_SCOPE_GLOBAL) < 0) w.fail("/", "flush: " + h5::error_stack_summary());
-  if (H5Fclose(file.release()) < 0) w.fail("/", "close: " + h5::error_stack_summary());
-}
 
 }  // namespace detail
 
 void write_gait_table(const GaitTable& table, const std::filesystem::path& path) {
   const std::string label = detail::quoted(path);
   validate(table, "gait table for " + label);
-  const h5::ErrorSilencer silence;
-  write_file_atomically(path, [&](const std::filesystem::path& temporary) {
+  std::string image;
+  {
+    const h5::ErrorSilencer silence;
     const h5::Writer writer(label);
-    h5::Id file = writer.create_file(temporary);
-    detail::write_table_at(writer, h5::Place{file.get(), "/"}, table);
-    detail::close_written_file(writer, file);
-  });
+    h5::MemoryFile file(writer, path.string());
+    detail::write_table_at(writer, h5::Place{file.id(), "/"}, table);
+    image = file.finish();
+  }
+  write_text_atomically(path, image);
 }
 
 GaitTable read_gait_table(const std::filesystem::path& path) {

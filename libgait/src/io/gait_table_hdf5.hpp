@@ -22,7 +22,6 @@ void check_schema(const h5::Reader& reader, const h5::Place& root, const std::st
 /// The path in single quotes, as files are named in messages.
 std::string quoted(const std::filesystem::path& path);
 
-/// Closes a file opened for writing and reports a failure to flush it.
-void close_written_file(const h5::Writer& writer, h5::Id& file);
+
 
 }  // namespace gait::io::detail

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cerrno>
 #include <cstdio>
+#include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <limits>
 
@@ -102,16 +104,89 @@ void Writer::fail(const std::string& path, const std::string& what) const {
   throw OutputError(ExitCode::io_error, "writing " + label_ + ": " + path + ": " + what);
 }
 
-Id Writer::create_file(const fs::path& path) const {
+namespace {
+
+// File-image callbacks of the core driver (C callbacks: no exception may escape).
+void* image_malloc(std::size_t size, H5FD_file_image_op_t, void* user) {
+  auto* image = static_cast<MemoryFile::Image*>(user);
+  image->buffer = std::malloc(size);
+  image->size = image->buffer ? size : 0;
+  return image->buffer;
+}
+
+void* image_memcpy(void* destination, const void* source, std::size_t size, H5FD_file_image_op_t, void*) {
+  return std::memcpy(destination, source, size);
+}
+
+void* image_realloc(void* pointer, std::size_t size, H5FD_file_image_op_t, void* user) {
+  auto* image = static_cast<MemoryFile::Image*>(user);
+  void* grown = std::realloc(pointer, size);
+  if (grown) {
+    image->buffer = grown;
+    image->size = size;
+  }
+  return grown;
+}
+
+herr_t image_free(void* pointer, H5FD_file_image_op_t operation, void* user) {
+  auto* image = static_cast<MemoryFile::Image*>(user);
+  herr_t status = 0;
+  if (operation == H5FD_FILE_IMAGE_OP_FILE_CLOSE && pointer != nullptr && pointer == image->buffer) {
+    try {
+      image->closed_bytes.assign(static_cast<const char*>(pointer), image->size);
+      image->captured = true;
+    } catch (...) {
+      status = -1;
+    }
+  }
+  if (pointer == image->buffer) {
+    image->buffer = nullptr;
+    image->size = 0;
+  }
+  std::free(pointer);
+  return status;
+}
+
+void* image_udata_copy(void* user) { return user; }
+herr_t image_udata_free(void*) { return 0; }
+
+/// End-of-file address from a version 2 or 3 superblock (offset 28, 8-byte little-endian), or 0.
+std::size_t superblock_end_of_file(const std::string& bytes) {
+  static const char signature[8] = {'\x89', 'H', 'D', 'F', '\r', '\n', '\x1a', '\n'};
+  if (bytes.size() < 48 || std::memcmp(bytes.data(), signature, 8) != 0) return 0;
+  if ((bytes[8] != 2 && bytes[8] != 3) || bytes[9] != 8) return 0;
+  std::uint64_t end = 0;
+  for (int i = 7; i >= 0; --i) end = (end << 8) | static_cast<unsigned char>(bytes[28 + i]);
+  return end <= bytes.size() ? static_cast<std::size_t>(end) : 0;
+}
+
+}  // namespace
+
+MemoryFile::MemoryFile(const Writer& writer, const std::string& name) : writer_(writer) {
   Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
   Id fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
-  if (!fcpl.valid() || !fapl.valid()) fail("/", "HDF5 property lists: " + error_stack_summary());
+  if (!fcpl.valid() || !fapl.valid()) writer.fail("/", "HDF5 property lists: " + error_stack_summary());
   H5Pset_attr_phase_change(fcpl.get(), 64, 48);
   H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V110, H5F_LIBVER_V110);
   H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG);
-  Id file(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), H5Fclose);
-  if (!file.valid()) fail("/", "cannot create HDF5 file: " + error_stack_summary());
-  return file;
+  H5Pset_fapl_core(fapl.get(), 64 * 1024, false);
+  H5FD_file_image_callbacks_t callbacks = {image_malloc,     image_memcpy,     image_realloc, image_free,
+                                           image_udata_copy, image_udata_free, &image_};
+  if (H5Pset_file_image_callbacks(fapl.get(), &callbacks) < 0)
+    writer.fail("/", "HDF5 file-image callbacks: " + error_stack_summary());
+  file_ = Id(H5Fcreate(name.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), H5Fclose);
+  if (!file_.valid()) writer.fail("/", "cannot create HDF5 file in memory: " + error_stack_summary());
+}
+
+MemoryFile::~MemoryFile() { file_.reset(); }
+
+std::string MemoryFile::finish() {
+  if (H5Fclose(file_.release()) < 0) writer_.fail("/", "close: " + error_stack_summary());
+  if (!image_.captured) writer_.fail("/", "HDF5 did not hand over the file image at close");
+  std::string bytes = std::move(image_.closed_bytes);
+  const std::size_t end = superblock_end_of_file(bytes);
+  if (end > 0) bytes.resize(end);  // the driver's buffer grows in 64 kB steps
+  return bytes;
 }
 
 Id Writer::create_group(const Place& parent, const std::string& name) const {

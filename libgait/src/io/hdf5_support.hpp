@@ -89,8 +89,7 @@ class Writer {
  public:
   explicit Writer(std::string file_label) : label_(std::move(file_label)) {}
 
-  /// Creates (truncating) an HDF5 file with the integrity settings described above.
-  Id create_file(const std::filesystem::path& path) const;
+
   Id create_group(const Place& parent, const std::string& name) const;
 
   void attr_string(const Place& at, const std::string& name, const std::string& value) const;
@@ -114,6 +113,39 @@ class Writer {
 
  private:
   std::string label_;
+};
+
+/// An HDF5 file built in memory (core driver without backing store) with the integrity settings
+/// described above. HDF5 itself never writes to disk: HDF5 1.10 cannot recover from a failed
+/// disk write (a file whose close failed stays registered and crashes the library at exit), so
+/// the caller writes the finished bytes itself. The bytes are captured through the file-image
+/// callbacks when the core driver releases its buffer at close; H5Fget_file_image is not used
+/// because in HDF5 1.10.8 it clears the superblock status flags without updating the
+/// superblock checksum.
+class MemoryFile {
+ public:
+  /// `name` only identifies the file inside HDF5.
+  MemoryFile(const Writer& writer, const std::string& name);
+  ~MemoryFile();
+  MemoryFile(const MemoryFile&) = delete;
+  MemoryFile& operator=(const MemoryFile&) = delete;
+
+  hid_t id() const { return file_.get(); }
+  /// Closes the file and returns its bytes (up to the end-of-file address in the superblock).
+  std::string finish();
+
+  /// Buffer bookkeeping shared with the C callbacks.
+  struct Image {
+    void* buffer = nullptr;
+    std::size_t size = 0;
+    std::string closed_bytes;
+    bool captured = false;
+  };
+
+ private:
+  const Writer& writer_;
+  Image image_;
+  Id file_;
 };
 
 /// Reads objects of an open file. Missing or malformed objects throw gait::DataError naming the

@@ -15,8 +15,9 @@ inline constexpr const char* kGaitTableSchema = "gait-table";
 /// Version of the schema written; the reader accepts versions 1..kGaitTableSchemaVersion.
 inline constexpr int kGaitTableSchemaVersion = 1;
 
-/// Writes `table` to `path` atomically (temporary file in the same directory, then rename): on
-/// any failure an existing file at `path` is left byte-identical and no temporary file remains.
+/// Writes `table` to `path` atomically: the file is built in memory, written to a temporary file
+/// in the same directory, then renamed. On any failure an existing file at `path` is left
+/// byte-identical and no temporary file remains.
 /// Throws gait::DataError if the table is inconsistent (validate()) or a name cannot be stored,
 /// gait::OutputError(cant_create) if the file cannot be created, OutputError(io_error) if HDF5
 /// fails while writing.
