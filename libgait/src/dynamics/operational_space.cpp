@@ -264,7 +264,8 @@ const OperationalSpaceQuantities& operational_space(const OperationalSpaceModel&
   if (os_model.is_renumbered()) forward_kinematics(original, os.original, q, v);
   os_model.map_state(os.original, q, v, os.q_renumbered, os.v_renumbered);
   Data<double>& d = os.renumbered;
-  detail::kinematics_pass<double>(model, d, os.q_renumbered, &os.v_renumbered, true);
+  // World placements are needed only to turn gravity into the contact bodies' frames.
+  detail::kinematics_pass<double>(model, d, os.q_renumbered, &os.v_renumbered, !os_model.contact_points().empty());
 
   // Outward pass (Table 1): I^A_i = I_i, β^A_i = v_i ×* I_i v_i.
   for (int i = 1; i < model.num_bodies(); ++i) {
@@ -304,7 +305,7 @@ const OperationalSpaceQuantities& operational_space(const OperationalSpaceModel&
   // b_t = β^A_1 − I^A_1 (^1X_0 a_g + [0; ω_1 × v_1]) (Table 1): gravity and the conventional
   // (not spatial) acceleration of the task frame.
   Vec6 offset = Vec6::Zero();
-  offset.tail<3>() = d.world_to_body[1].E * model.gravity() + d.v[1].head<3>().cross(d.v[1].tail<3>());
+  offset.tail<3>() = d.parent_to_body[1].E * model.gravity() + d.v[1].head<3>().cross(d.v[1].tail<3>());  // ^1X_0 a_g
   out.bias = os.articulated_bias[1];
   out.bias.noalias() -= IA * offset;
   // J̄ᵀ = [1 B_12 … B_1N] in renumbered coordinates.
