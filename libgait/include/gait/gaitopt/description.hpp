@@ -1,0 +1,159 @@
+#pragma once
+/// What the [optimisation] sections of a problem file say (docs/problem-files.md, "Optimisation";
+/// docs/optimisation-problems.md), checked against the closed loop they optimise: the target
+/// speed, which gait quantities are decision variables, the cost, the constraints, the scaling,
+/// the solver, the simulation accuracy and the cold-start initial guess.
+///
+/// All numbers are SI (m, s, N, N·m, rad). Names of gait parameters are the entry names of the
+/// closed loop's parameter vector (gait/hzd/parameters.hpp), e.g. "alpha.stance.q_Tor.3" or
+/// "vc.stance_compression.u_mLS_st.stiffness".
+#include <map>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "gait/hzd/closed_loop.hpp"
+#include "gait/opt/evaluator.hpp"
+#include "gait/opt/solver.hpp"
+
+namespace gait::gaitopt {
+
+/// How hybrid invariance (y = 0, ẏ = 0 right after each transition) is obtained.
+enum class InvarianceMode {
+  exact,       ///< α₀ = H q⁺ + y₀, α₁ = α₀ + H q̇⁺ (θ⁻ − θ⁺)/(M θ̇⁺) from the phase's start state
+  constraint,  ///< α₀, α₁ are decision variables and those equations are equality constraints
+};
+
+/// The objective, over one step of duration T and length ℓ (SPEC §4, seed 001 eq. 80).
+enum class CostKind {
+  energy_per_distance,  ///< (1/ℓ) ∫₀ᵀ ‖u‖² dt                                (N²·m·s, default)
+  torque_squared,       ///< ∫₀ᵀ Σ_i (u_i / u_max,i)² dt, actuators without a limit: u_max = 1 (s)
+  cost_of_transport,    ///< κ ∫₀ᵀ ‖u‖² dt / (m g ℓ): Joule losses per weight and distance (1)
+};
+
+/// Where the cold-start guess comes from (gait/gaitopt/initial_guess.hpp).
+enum class GuessMethod {
+  slip,     ///< a spring-mass running gait at the target speed (running robots)
+  walking,  ///< an inverted-pendulum walking step at the target speed (one domain, one impact)
+  gait,     ///< the problem file's [gait] / [initial_gait] section (gait/hzd/gait.hpp)
+};
+
+/// Bounds on one gait parameter (by entry name) that is a decision variable.
+struct ParameterBound {
+  std::string name;
+  int index = -1;  ///< into the closed loop's parameter vector
+  double lower = -1e300, upper = 1e300;
+};
+
+struct VariableSettings {
+  InvarianceMode hybrid_invariance = InvarianceMode::exact;
+  /// Parameter entries held at their initial value (besides θ⁺, set from the phase start state,
+  /// and the event parameters β, which stay 0).
+  std::vector<std::string> fixed;
+  std::vector<int> fixed_indices;
+  bool virtual_compliance = true;  ///< k_vc and q̄ of every subphase are free
+  bool switches = true;            ///< subphase switch phases (θ_sc→sd) are free
+  std::vector<ParameterBound> bounds;
+};
+
+struct CostSettings {
+  CostKind kind = CostKind::energy_per_distance;
+  /// κ (W per (N·m)²) of cost_of_transport: winding resistance / torque constant², at the joint.
+  double loss_coefficient = 1.0;
+};
+
+/// A time-fraction bound: lower ≤ (time in `domain`) / step time ≤ upper.
+struct DomainFraction {
+  std::string domain;  ///< hybrid-model domain, e.g. "flight"
+  int hybrid_domain = -1;
+  double lower = 0.0, upper = 1.0;
+};
+
+struct ConstraintSettings {
+  bool torque_limits = true;   ///< ∫ max(0, |u_i| − u_max,i)² dt ≤ path_tolerance
+  bool workspace = true;       ///< the robot file's [[limits]] at every phase boundary and on the Bézier hull
+  bool normal_force = true;    ///< ∫ max(0, F_min − F_N)² dt ≤ path_tolerance
+  bool friction = true;        ///< ∫ max(0, |F_T| − μ F_N)² dt ≤ path_tolerance
+  bool clearance = true;       ///< ∫ max(0, c(s) − z_toe)² dt ≤ path_tolerance
+  bool phase_monotone = true;  ///< ∫ max(0, ṡ_min − ṡ)² dt ≤ path_tolerance
+  bool speed = true;           ///< step length / step time = target speed
+  double speed_tolerance = 0.0;  ///< m/s: |v − v_target| ≤ speed_tolerance
+  std::vector<DomainFraction> domain_fractions;
+  /// Normalised phase s at which each domain's last phase ends (its guard fires). Below 1 so that
+  /// the event stays inside the Bézier polynomial's range [0, 1] (outside, the closed loop
+  /// continues h_d along its end tangent and h_d'' jumps to 0: the flow is not smooth there).
+  double phase_end = 0.98;
+  /// Allowed value of each violation integral, in its scaled units (see ScalingSettings).
+  double path_tolerance = 1e-8;
+};
+
+struct ScalingSettings {
+  double length = 1.0;  ///< m: characteristic length (positions; velocities by length/time)
+  double time = 0.5;    ///< s: characteristic step time
+  /// N: force scale; absent = the robot's weight (linkage and boom weight).
+  std::optional<double> force;
+  /// N·m: torque scale of every actuator; absent = each actuator's limit (body weight × length
+  /// if it has none).
+  std::optional<double> torque;
+};
+
+struct SolverSettings {
+  std::string name = "ipopt";  ///< a name of gait::solvers::solver_names()
+  double tolerance = 1e-6;
+  double constraint_tolerance = 1e-7;
+  int max_iterations = 500;
+  double max_time = opt::infinity;  ///< s of wall time
+  opt::DerivativeMode derivatives = opt::DerivativeMode::exact;
+  int print_level = 0;
+  std::map<std::string, opt::OptionValue> options;  ///< passed to the solver by name
+};
+
+struct SimulationSettings {
+  double rel_tol = 1e-8;
+  double abs_tol = 1e-9;
+  double max_phase_time = 3.0;  ///< s: a phase that has not ended by then fails the evaluation
+};
+
+/// The cold-start heuristic (gait/gaitopt/initial_guess.hpp).
+struct GuessSettings {
+  GuessMethod method = GuessMethod::gait;
+  std::string hip_point = "hip";
+  std::string stance_toe = "toe_st";
+  std::string swing_toe = "toe_sw";
+  double leg_length = 0.0;        ///< m: hip-to-toe distance at touchdown (slip, walking)
+  double leg_stiffness = 0.0;     ///< N/m: SLIP leg stiffness (slip)
+  double flight_fraction = 0.3;   ///< SLIP flight time / step time (slip)
+  double step_length = 0.0;       ///< m (walking)
+  double swing_height = 0.1;      ///< m: peak height of the swing toe above the ground
+  double trailing_retraction = 0.05;  ///< m: how much shorter the old stance leg is at touchdown (slip)
+  std::vector<std::pair<std::string, double>> posture;   ///< coordinate → held value (e.g. q_Tor)
+  std::vector<std::pair<std::string, double>> ik_start;  ///< coordinate → first IK iterate
+};
+
+struct OptimisationDescription {
+  std::string file;
+  double speed = 0.0;  ///< target average speed (m/s), `--speed` overrides
+  VariableSettings variables;
+  CostSettings cost;
+  ConstraintSettings constraints;
+  ScalingSettings scaling;
+  SolverSettings solver;
+  SimulationSettings simulation;
+  GuessSettings initial_guess;
+};
+
+/// Names of the cost kinds, invariance modes and guess methods as written in problem files.
+std::string to_string(CostKind kind);
+std::string to_string(InvarianceMode mode);
+std::string to_string(GuessMethod method);
+
+/// Reads the [optimisation] table of `problem_file` (other sections are ignored) and checks it
+/// against the closed loop: parameter names, coordinates, points and domains must exist. Throws
+/// gait::NoInputError if the file cannot be read; gait::DataError
+/// "<file>:<line>: <key path>: <reason>" for a missing, unknown or mistyped key, a value out of
+/// range (e.g. speed ≤ 0, lower > upper) or an unknown name.
+OptimisationDescription load_optimisation_description(const std::string& problem_file,
+                                                      const hzd::ClosedLoop& closed_loop);
+
+}  // namespace gait::gaitopt

@@ -1,0 +1,114 @@
+#pragma once
+/// Running a gait optimisation and judging its result: the solve on a gait::opt::Solver, the
+/// acceptance checks of the optimised gait (one simulated step returns to its start, speed, time
+/// fractions, torque limits, normal force, clearance, workspace) and the gait table written by
+/// `gait optimize` (docs/optimisation-problems.md).
+#include <Eigen/Dense>
+
+#include <atomic>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "gait/gaitopt/gait_nlp.hpp"
+#include "gait/gaitopt/initial_guess.hpp"
+#include "gait/io/gait_table.hpp"
+#include "gait/opt/solver.hpp"
+
+namespace gait::gaitopt {
+
+/// What one simulated step of a gait gives, and the numbers the acceptance checks judge.
+struct GaitMetrics {
+  double speed = 0.0;          ///< step length / step time (m/s)
+  double step_length = 0.0;    ///< m
+  double step_time = 0.0;      ///< s
+  double cost = 0.0;           ///< the problem's cost at this gait
+  double periodicity_error = 0.0;  ///< max |x(T) − x(0)| over (q, q̇) after one chained step
+  std::vector<std::string> domain_names;  ///< hybrid-model domains of the step
+  std::vector<double> domain_fractions;   ///< time fraction of each
+  double contact_fraction = 0.0;  ///< time in domains holding the stance toe (stance fraction)
+  std::vector<std::string> actuator_names;
+  Eigen::VectorXd peak_torque;        ///< max |u_i| over the step
+  Eigen::VectorXd torque_limit;       ///< u_max,i (∞ if none)
+  double peak_torque_ratio = 0.0;     ///< max_i peak_i / limit_i over limited actuators
+  double min_normal_force = 0.0;      ///< min normal ground force over contact domains (N)
+  double max_friction_ratio = 0.0;    ///< max |F_T| / F_N over contact domains
+  double min_toe_clearance = 0.0;     ///< lowest height of a toe that is not on the ground (m), phase ends excluded
+  double peak_swing_height = 0.0;     ///< highest swing-toe height (m)
+  double max_workspace_excess = 0.0;  ///< largest violation of a robot-file limit over the samples
+  double max_path_integral = 0.0;     ///< largest violation integral (accumulators), scaled
+  bool simulated = false;             ///< false if the chained step fell or failed
+  std::string failure;
+};
+
+struct AcceptanceCriteria {
+  double periodicity = 1e-6;        ///< max |x(T) − x(0)|
+  double speed_relative = 0.01;     ///< |v − v_target| / v_target
+  double torque_relative = 1e-3;    ///< peak ≤ limit (1 + this)
+  double min_normal_force = 0.0;    ///< N: normal force must stay above this (strictly for 0)
+  double clearance = 0.0;           ///< m: toes off the ground stay above this
+  double workspace = 1e-6;          ///< limit excess allowed
+  /// Time-fraction bounds per hybrid domain (from the problem's domain_fractions by default).
+  std::vector<DomainFraction> fractions;
+};
+
+struct AcceptanceCheck {
+  std::string name;
+  bool passed = false;
+  double value = 0.0;
+  std::string detail;  ///< value against the criterion, in words
+};
+
+struct AcceptanceReport {
+  bool passed = false;
+  std::vector<AcceptanceCheck> checks;
+  GaitMetrics metrics;
+  /// The sampled trajectory of every phase (for the gait table), empty if not simulated.
+  std::vector<PhaseOutcome> phases;
+};
+
+/// Simulates one step of `gait` by chaining its phases from the start of the first (each next
+/// phase from the previous one's post-reset state, unlike the optimiser's multiple shooting),
+/// samples every `sample_dt` s and evaluates the metrics and checks.
+AcceptanceReport check_gait(const GaitNlp& nlp, const GaitPoint& gait, const AcceptanceCriteria& criteria,
+                            double sample_dt = 2e-3);
+
+/// Acceptance criteria of a problem: defaults with the problem's domain fractions.
+AcceptanceCriteria default_criteria(const OptimisationDescription& description);
+
+/// How to run one optimisation (overrides of the problem's [optimisation.solver] table).
+struct OptimiseOptions {
+  std::optional<std::string> solver;     ///< ipopt, nlopt-slsqp, nlopt-cobyla
+  std::optional<double> max_time;        ///< s of wall time
+  std::optional<int> max_iterations;
+  std::optional<opt::DerivativeMode> derivatives;
+  bool derivative_test = false;          ///< Ipopt's checker at the initial point
+  opt::ProgressCallback progress;
+  std::atomic<bool>* stop_request = nullptr;
+};
+
+/// The solver options of a problem with the overrides applied.
+opt::SolverOptions solver_options(const OptimisationDescription& description, const OptimiseOptions& options);
+
+struct OptimiseResult {
+  opt::SolveResult solve;
+  GaitPoint best;         ///< the best point seen (or the start if none was complete)
+  double best_cost = 0.0;
+  AcceptanceReport acceptance;
+  bool converged() const { return solve.succeeded(); }
+};
+
+/// Solves the NLP with `solver` from the NLP's initial point and checks the best point.
+/// Throws what the solver throws for bad options (gait::ConfigError).
+OptimiseResult optimise(const GaitNlp& nlp, opt::Solver& solver, const OptimiseOptions& options,
+                        const AcceptanceCriteria& criteria);
+
+/// The gait table of an optimised gait: identity (robot and problem text), layout, domains with
+/// Bézier coefficients and phase ranges, subphases with virtual-compliance values, parameters
+/// ("p.<entry>" for the whole parameter vector and "start.<phase>.q|dq.<coordinate>" for the
+/// phase starts, so that `--init` restarts exactly), metrics, limits, solver statistics and the
+/// sampled trajectories of `acceptance`.
+io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp& nlp, const GaitPoint& gait,
+                              const AcceptanceReport& acceptance, const opt::SolveResult* solve);
+
+}  // namespace gait::gaitopt

@@ -1,0 +1,359 @@
+#include "gait/gaitopt/description.hpp"
+
+#include <cmath>
+#include <set>
+
+#include "../hzd/problem_reader.hpp"
+#include "../robot/toml_reader.hpp"
+#include "gait/errors.hpp"
+
+namespace gait::gaitopt {
+
+using robot::detail::TableReader;
+
+std::string to_string(CostKind kind) {
+  switch (kind) {
+    case CostKind::energy_per_distance: return "energy_per_distance";
+    case CostKind::torque_squared: return "torque_squared";
+    case CostKind::cost_of_transport: return "cost_of_transport";
+  }
+  return "?";
+}
+
+std::string to_string(InvarianceMode mode) { return mode == InvarianceMode::exact ? "exact" : "constraint"; }
+
+std::string to_string(GuessMethod method) {
+  switch (method) {
+    case GuessMethod::slip: return "slip";
+    case GuessMethod::walking: return "walking";
+    case GuessMethod::gait: return "gait";
+  }
+  return "?";
+}
+
+namespace {
+
+bool positive_finite(double v) { return std::isfinite(v) && v > 0.0; }
+
+double positive(TableReader& t, const char* key, double fallback) {
+  const double v = t.optional_number(key).value_or(fallback);
+  if (!positive_finite(v)) t.fail(key, "must be finite and > 0");
+  return v;
+}
+
+int positive_integer(TableReader& t, const char* key, int fallback) {
+  const double v = t.optional_number(key).value_or(fallback);
+  if (v != std::floor(v) || v < 1 || v > 1e9) t.fail(key, "must be a positive integer");
+  return static_cast<int>(v);
+}
+
+std::pair<double, double> number_pair(TableReader& t, const std::string& key) {
+  const toml::node& node = t.require(key);
+  const toml::array* a = node.as_array();
+  if (!a || a->size() != 2) t.fail(key, "expected [lower, upper], two numbers");
+  double v[2];
+  for (int i = 0; i < 2; ++i) {
+    const toml::node& e = *a->get(static_cast<size_t>(i));
+    if (e.is_integer())
+      v[i] = static_cast<double>(*e.value<int64_t>());
+    else if (e.is_floating_point())
+      v[i] = *e.value<double>();
+    else
+      t.fail(key, "expected [lower, upper], two numbers");
+  }
+  if (!(v[0] <= v[1])) t.fail(key, "lower must not exceed upper");
+  return {v[0], v[1]};
+}
+
+std::string join(const std::vector<std::string>& names) {
+  std::string out;
+  for (const auto& n : names) out += (out.empty() ? "" : ", ") + n;
+  return out;
+}
+
+// An inline table { name = number, ... } of coordinates (or defined coordinates) of the robot.
+std::vector<std::pair<std::string, double>> coordinate_values(TableReader& t, const char* key,
+                                                              const robot::RobotDescription& robot) {
+  std::vector<std::pair<std::string, double>> out;
+  const toml::node* node = t.get(key);
+  if (!node) return out;
+  const toml::table* table = node->as_table();
+  if (!table) t.fail(key, "expected an inline table { coordinate = value, ... }");
+  for (auto&& [name, value] : *table) {
+    const std::string n(name.str());
+    if (robot.coordinate_index(n) < 0)
+      t.fail(key, "'" + n + "' is not a generalised coordinate of " + robot.name);
+    double v = 0.0;
+    if (value.is_integer())
+      v = static_cast<double>(*value.value<int64_t>());
+    else if (value.is_floating_point())
+      v = *value.value<double>();
+    else
+      t.fail(key, "'" + n + "': expected a number");
+    out.emplace_back(n, v);
+  }
+  return out;
+}
+
+void read_variables(TableReader& t, const hzd::ClosedLoop& cl, VariableSettings& v) {
+  hzd::check_keys(t, {"hybrid_invariance", "fixed", "virtual_compliance", "switches", "bounds"});
+  const std::string mode = t.optional_string("hybrid_invariance").value_or("exact");
+  if (mode == "exact")
+    v.hybrid_invariance = InvarianceMode::exact;
+  else if (mode == "constraint")
+    v.hybrid_invariance = InvarianceMode::constraint;
+  else
+    t.fail("hybrid_invariance", "expected \"exact\" or \"constraint\", got \"" + mode + "\"");
+  const auto& layout = cl.parameter_layout();
+  if (t.has("fixed")) {
+    v.fixed = t.string_list("fixed");
+    for (const auto& name : v.fixed) {
+      const auto index = layout.find_entry(name);
+      if (!index)
+        t.fail("fixed", "'" + name + "' is not a gait parameter (names look like alpha.<domain>.<output>.<k>, "
+                        "theta.<domain>.minus, switch.<domain>.<subphase>, vc.<subphase domain>.<input>.stiffness)");
+      v.fixed_indices.push_back(*index);
+    }
+  } else {
+    t.mark_used("fixed");
+  }
+  v.virtual_compliance = t.optional_boolean("virtual_compliance").value_or(true);
+  v.switches = t.optional_boolean("switches").value_or(true);
+  std::set<std::string> seen;
+  for (TableReader& b : t.tables("bounds", false)) {
+    hzd::check_keys(b, {"name", "lower", "upper"});
+    ParameterBound bound;
+    bound.name = b.string("name");
+    const auto index = layout.find_entry(bound.name);
+    if (!index) b.fail("name", "'" + bound.name + "' is not a gait parameter");
+    if (!seen.insert(bound.name).second) b.fail("name", "'" + bound.name + "' is bounded twice");
+    bound.index = *index;
+    bound.lower = b.optional_number("lower").value_or(-1e300);
+    bound.upper = b.optional_number("upper").value_or(1e300);
+    if (!b.has("lower") && !b.has("upper")) b.fail_here("give 'lower', 'upper' or both");
+    if (!(bound.lower <= bound.upper)) b.fail("upper", "must not be below lower");
+    v.bounds.push_back(bound);
+  }
+}
+
+void read_cost(TableReader& t, CostSettings& c) {
+  hzd::check_keys(t, {"kind", "loss_coefficient"});
+  const std::string kind = t.optional_string("kind").value_or("energy_per_distance");
+  if (kind == "energy_per_distance")
+    c.kind = CostKind::energy_per_distance;
+  else if (kind == "torque_squared")
+    c.kind = CostKind::torque_squared;
+  else if (kind == "cost_of_transport")
+    c.kind = CostKind::cost_of_transport;
+  else
+    t.fail("kind", "unknown cost '" + kind + "' (energy_per_distance, torque_squared, cost_of_transport)");
+  c.loss_coefficient = positive(t, "loss_coefficient", 1.0);
+  if (c.kind != CostKind::cost_of_transport && t.has("loss_coefficient"))
+    t.fail("loss_coefficient", "only used by kind = \"cost_of_transport\"");
+}
+
+void read_constraints(TableReader& t, const hzd::ClosedLoop& cl, ConstraintSettings& c) {
+  hzd::check_keys(t, {"torque_limits", "workspace", "normal_force", "friction", "clearance", "phase_monotone", "speed",
+                      "speed_tolerance", "domain_fractions", "path_tolerance", "phase_end"});
+  c.torque_limits = t.optional_boolean("torque_limits").value_or(true);
+  c.workspace = t.optional_boolean("workspace").value_or(true);
+  c.normal_force = t.optional_boolean("normal_force").value_or(true);
+  c.friction = t.optional_boolean("friction").value_or(true);
+  c.clearance = t.optional_boolean("clearance").value_or(true);
+  c.phase_monotone = t.optional_boolean("phase_monotone").value_or(true);
+  c.speed = t.optional_boolean("speed").value_or(true);
+  c.speed_tolerance = t.optional_number("speed_tolerance").value_or(0.0);
+  if (!(c.speed_tolerance >= 0.0)) t.fail("speed_tolerance", "must be >= 0");
+  c.path_tolerance = positive(t, "path_tolerance", 1e-8);
+  c.phase_end = t.optional_number("phase_end").value_or(0.98);
+  if (!(c.phase_end > 0.5 && c.phase_end <= 1.0)) t.fail("phase_end", "must lie in (0.5, 1]");
+  if (const toml::node* node = t.get("domain_fractions")) {
+    const toml::table* table = node->as_table();
+    if (!table) t.fail("domain_fractions", "expected an inline table { <domain> = [lower, upper], ... }");
+    TableReader fractions(*table, t.child_path("domain_fractions"), t.context());
+    const auto& domains = cl.plant().domains();
+    std::vector<std::string> names;
+    for (const auto& d : domains) names.push_back(d.name);
+    for (auto&& [key, value] : *table) {
+      (void)value;
+      DomainFraction f;
+      f.domain = std::string(key.str());
+      for (size_t i = 0; i < domains.size(); ++i)
+        if (domains[i].name == f.domain) f.hybrid_domain = static_cast<int>(i);
+      if (f.hybrid_domain < 0)
+        fractions.fail(f.domain, "unknown hybrid-model domain (the robot has: " + join(names) + ")");
+      const auto [lo, hi] = number_pair(fractions, f.domain);
+      if (lo < 0.0 || hi > 1.0) fractions.fail(f.domain, "fractions lie in [0, 1]");
+      f.lower = lo;
+      f.upper = hi;
+      c.domain_fractions.push_back(f);
+    }
+  }
+}
+
+void read_scaling(TableReader& t, ScalingSettings& s) {
+  hzd::check_keys(t, {"length", "time", "force", "torque"});
+  s.length = positive(t, "length", 1.0);
+  s.time = positive(t, "time", 0.5);
+  if (t.has("force")) s.force = positive(t, "force", 1.0);
+  if (t.has("torque")) s.torque = positive(t, "torque", 1.0);
+  t.mark_used("force");
+  t.mark_used("torque");
+}
+
+opt::DerivativeMode derivative_mode(TableReader& t, const char* key) {
+  const std::string mode = t.optional_string(key).value_or("exact");
+  if (mode == "exact") return opt::DerivativeMode::exact;
+  if (mode == "forward_difference") return opt::DerivativeMode::forward_difference;
+  if (mode == "central_difference") return opt::DerivativeMode::central_difference;
+  t.fail(key, "expected \"exact\", \"forward_difference\" or \"central_difference\", got \"" + mode + "\"");
+}
+
+void read_solver(TableReader& t, SolverSettings& s) {
+  hzd::check_keys(t, {"name", "tolerance", "constraint_tolerance", "max_iterations", "max_time", "derivatives",
+                      "print_level", "options"});
+  s.name = t.optional_string("name").value_or("ipopt");
+  if (s.name != "ipopt" && s.name != "nlopt-slsqp" && s.name != "nlopt-cobyla")
+    t.fail("name", "unknown solver '" + s.name + "' (ipopt, nlopt-slsqp, nlopt-cobyla)");
+  s.tolerance = positive(t, "tolerance", 1e-6);
+  s.constraint_tolerance = positive(t, "constraint_tolerance", 1e-7);
+  s.max_iterations = positive_integer(t, "max_iterations", 500);
+  if (t.has("max_time")) s.max_time = positive(t, "max_time", 1.0);
+  t.mark_used("max_time");
+  s.derivatives = derivative_mode(t, "derivatives");
+  const double level = t.optional_number("print_level").value_or(0.0);
+  if (level != std::floor(level) || level < 0 || level > 12) t.fail("print_level", "must be an integer 0..12");
+  s.print_level = static_cast<int>(level);
+  if (const toml::node* node = t.get("options")) {
+    const toml::table* table = node->as_table();
+    if (!table) t.fail("options", "expected an inline table { name = value, ... } of solver options");
+    for (auto&& [key, value] : *table) {
+      const std::string name(key.str());
+      if (value.is_integer())
+        s.options[name] = static_cast<int>(*value.value<int64_t>());
+      else if (value.is_floating_point())
+        s.options[name] = *value.value<double>();
+      else if (value.is_string())
+        s.options[name] = *value.value<std::string>();
+      else
+        t.fail("options", "'" + name + "': expected an integer, a number or a string");
+    }
+  }
+}
+
+void read_simulation(TableReader& t, SimulationSettings& s) {
+  hzd::check_keys(t, {"rel_tol", "abs_tol", "max_phase_time"});
+  s.rel_tol = positive(t, "rel_tol", 1e-8);
+  s.abs_tol = positive(t, "abs_tol", 1e-9);
+  s.max_phase_time = positive(t, "max_phase_time", 3.0);
+}
+
+void read_guess(TableReader& t, const hzd::ClosedLoop& cl, GuessSettings& g) {
+  hzd::check_keys(t, {"method", "hip", "stance_toe", "swing_toe", "leg_length", "leg_stiffness", "flight_fraction",
+                      "step_length", "swing_height", "trailing_retraction", "posture", "ik_start"});
+  const auto& robot = cl.plant().description();
+  const std::string method = t.optional_string("method").value_or("gait");
+  if (method == "slip")
+    g.method = GuessMethod::slip;
+  else if (method == "walking")
+    g.method = GuessMethod::walking;
+  else if (method == "gait")
+    g.method = GuessMethod::gait;
+  else
+    t.fail("method", "unknown initial-guess method '" + method + "' (slip, walking, gait)");
+  auto point = [&](const char* key, const std::string& fallback) {
+    const std::string name = t.optional_string(key).value_or(fallback);
+    if (g.method != GuessMethod::gait && robot.point_index(name) < 0)
+      t.fail(key, "unknown point '" + name + "' of " + robot.name);
+    return name;
+  };
+  g.hip_point = point("hip", "hip");
+  g.stance_toe = point("stance_toe", "toe_st");
+  g.swing_toe = point("swing_toe", "toe_sw");
+  const bool heuristic = g.method != GuessMethod::gait;
+  auto needed = [&](const char* key, bool required) {
+    if (required && !t.has(key)) t.fail_here("initial-guess method \"" + method + "\" needs '" + key + "'");
+    if (!t.has(key)) {
+      t.mark_used(key);
+      return 0.0;
+    }
+    return positive(t, key, 1.0);
+  };
+  g.leg_length = needed("leg_length", heuristic);
+  g.leg_stiffness = needed("leg_stiffness", g.method == GuessMethod::slip);
+  g.step_length = needed("step_length", g.method == GuessMethod::walking);
+  g.flight_fraction = t.optional_number("flight_fraction").value_or(0.3);
+  if (!(g.flight_fraction > 0.0 && g.flight_fraction < 1.0)) t.fail("flight_fraction", "must lie in (0, 1)");
+  g.swing_height = t.optional_number("swing_height").value_or(0.1);
+  g.trailing_retraction = t.optional_number("trailing_retraction").value_or(0.05);
+  if (heuristic && !(g.swing_height >= 0.0 && g.swing_height < g.leg_length))
+    t.fail("swing_height", "must lie in [0, leg_length)");
+  if (heuristic && !(g.trailing_retraction >= 0.0 && g.trailing_retraction < g.leg_length))
+    t.fail("trailing_retraction", "must lie in [0, leg_length)");
+  g.posture = coordinate_values(t, "posture", robot);
+  g.ik_start = coordinate_values(t, "ik_start", robot);
+}
+
+}  // namespace
+
+OptimisationDescription load_optimisation_description(const std::string& problem_file,
+                                                      const hzd::ClosedLoop& closed_loop) {
+  const toml::table root = robot::detail::parse_toml_file(problem_file);
+  robot::detail::ParseContext context;
+  context.file = problem_file;
+  context.parameters = &closed_loop.plant().description().parameters;
+  TableReader top(root, "", context);
+  OptimisationDescription d;
+  d.file = problem_file;
+  if (!top.has("optimisation")) {
+    if (top.has("optimization"))
+      top.fail("optimization", "the section is spelt [optimisation] (see docs/problem-files.md)");
+    top.fail_here("the problem file has no [optimisation] section (see docs/optimisation-problems.md)");
+  }
+  TableReader t = top.table("optimisation");
+  hzd::check_keys(t, {"speed", "variables", "cost", "constraints", "scaling", "solver", "simulation", "initial_guess"});
+  d.speed = t.number("speed");
+  if (!positive_finite(d.speed)) t.fail("speed", "must be > 0 (m/s)");
+  const toml::table none;
+  auto section = [&](const char* key) {
+    if (auto s = t.optional_table(key)) return *s;
+    return TableReader(none, t.child_path(key), context);
+  };
+  {
+    TableReader s = section("variables");
+    read_variables(s, closed_loop, d.variables);
+  }
+  {
+    TableReader s = section("cost");
+    read_cost(s, d.cost);
+  }
+  {
+    TableReader s = section("constraints");
+    read_constraints(s, closed_loop, d.constraints);
+  }
+  {
+    TableReader s = section("scaling");
+    read_scaling(s, d.scaling);
+  }
+  {
+    TableReader s = section("solver");
+    read_solver(s, d.solver);
+  }
+  {
+    TableReader s = section("simulation");
+    read_simulation(s, d.simulation);
+  }
+  {
+    TableReader s = section("initial_guess");
+    read_guess(s, closed_loop, d.initial_guess);
+  }
+  for (const auto& b : d.variables.bounds)
+    for (int f : d.variables.fixed_indices)
+      if (f == b.index) {
+        TableReader v = section("variables");
+        v.fail("bounds", "'" + b.name + "' is both fixed and bounded");
+      }
+  return d;
+}
+
+}  // namespace gait::gaitopt

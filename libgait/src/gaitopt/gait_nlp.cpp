@@ -1,0 +1,967 @@
+#include "gait/gaitopt/gait_nlp.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <map>
+#include <set>
+#include <sstream>
+
+#include "gait/errors.hpp"
+#include "gait/opt/evaluator.hpp"
+
+namespace gait::gaitopt {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+bool is_switch_guard(const hzd::ClosedLoop& cl, int d, int g) {
+  return cl.guard_name(d, g).rfind("switch_to_", 0) == 0;
+}
+
+}  // namespace
+
+std::vector<Phase> step_phases(const hzd::ClosedLoop& cl) {
+  const std::string& re_origin = cl.description().re_origin_guard;
+  int start = -1;
+  for (int d = 0; d < cl.num_domains() && start < 0; ++d)
+    for (int g = 0; g < cl.num_guards(d); ++g)
+      if (cl.guard_name(d, g) == re_origin && !cl.transition(d, g).is_terminal()) {
+        start = cl.transition(d, g).next_domain;
+        break;
+      }
+  if (start < 0)
+    throw ConfigError("gait optimisation: no closed-loop guard named '" + re_origin +
+                      "' (the re-origin guard of [controller.re_origin]) to delimit a step");
+  std::vector<Phase> phases;
+  std::set<int> seen_hybrid;
+  int d = start;
+  for (;;) {
+    if (static_cast<int>(phases.size()) >= cl.num_domains())
+      throw ConfigError("gait optimisation: the phases from domain '" + cl.domain_name(start) +
+                        "' do not return to it within " + std::to_string(cl.num_domains()) + " domains");
+    Phase ph;
+    ph.domain = d;
+    ph.hybrid_domain = cl.hybrid_domain(d);
+    ph.subphase = cl.subphase(d);
+    ph.name = cl.domain_name(d);
+    ph.first_of_domain = ph.subphase == 0;
+    // The switch to the next subphase when there is one, else the first non-terminal guard.
+    for (int g = 0; g < cl.num_guards(d) && ph.end_guard < 0; ++g)
+      if (is_switch_guard(cl, d, g)) ph.end_guard = g;
+    ph.last_of_domain = ph.end_guard < 0;
+    for (int g = 0; g < cl.num_guards(d) && ph.end_guard < 0; ++g)
+      if (!cl.transition(d, g).is_terminal()) ph.end_guard = g;
+    if (ph.end_guard < 0)
+      throw ConfigError("gait optimisation: domain '" + ph.name + "' has no guard leading to another phase");
+    ph.end_guard_name = cl.guard_name(d, ph.end_guard);
+    ph.next_domain = cl.transition(d, ph.end_guard).next_domain;
+    ph.re_origin = ph.last_of_domain && ph.end_guard_name == re_origin;
+    if (ph.first_of_domain && !seen_hybrid.insert(ph.hybrid_domain).second)
+      throw ConfigError("gait optimisation: hybrid-model domain of '" + ph.name +
+                        "' occurs twice in one step; the transcription supports each domain once per step");
+    phases.push_back(ph);
+    d = ph.next_domain;
+    if (d == start) break;
+  }
+  if (!phases.back().re_origin)
+    throw ConfigError("gait optimisation: the step does not end with the re-origin guard '" + re_origin + "'");
+  if (!phases.front().first_of_domain)
+    throw ConfigError("gait optimisation: the re-origin reset must lead into the first subphase of a domain");
+  return phases;
+}
+
+namespace {
+
+// What one hybrid-model domain of the step contributes to p.
+struct DomainInfo {
+  int hybrid = -1;
+  std::string name;
+  int first_phase = -1, last_phase = -1;
+  hzd::VirtualConstraintStructure structure;
+  int outputs = 0, degree = 0;
+  int alpha_offset = -1, theta_offset = -1;
+  std::vector<int> switch_indices;
+  double phase_scale = 1.0;
+  Eigen::VectorXd output_scale;
+};
+
+// Where a decision variable goes.
+struct VariableTarget {
+  int phase = -1;  // start.<phase> entry `entry`
+  int entry = -1;
+  int parameter = -1;  // or p[parameter]
+};
+
+struct PhaseEvaluation {
+  bool ok = false;
+  std::string failure;
+  Eigen::VectorXd x_minus, x_plus;
+  double duration = 0.0;
+  Eigen::MatrixXd d_minus, d_plus;  // N × nw
+  Eigen::RowVectorXd d_duration;    // 1 × nw
+};
+
+struct Evaluation {
+  Eigen::VectorXd w;
+  bool has_values = false, has_jacobians = false;
+  bool ok = false;
+  std::string failure;
+  Eigen::VectorXd p;
+  Eigen::MatrixXd dp;  // np × nw
+  std::vector<PhaseEvaluation> phases;
+};
+
+}  // namespace
+
+// Everything an evaluation needs; shared by the sets (which outlive no GaitNlp in normal use, but
+// hold it by shared_ptr so that a copied Problem stays valid).
+struct Core {
+  std::shared_ptr<const hzd::ClosedLoop> cl;
+  OptimisationDescription description;
+  double speed = 0.0;
+  std::vector<Phase> phases;
+  std::vector<DomainInfo> domains;  // in order of first appearance in the step
+  std::map<int, int> domain_of_hybrid;
+  Scales scales;
+  int n = 0, N = 0, np = 0, nw = 0;
+  Eigen::VectorXd base_p;
+  std::vector<VariableTarget> targets;
+  std::map<std::string, opt::SetSpan> spans;
+  std::vector<int> start_offset;  // per phase
+  bool exact = true;
+
+  std::vector<std::string> path_row_names, workspace_row_names;
+
+  mutable std::unique_ptr<sim::Simulator> values_simulator, sensitivity_simulator;
+  mutable Evaluation cache;
+
+  sim::SimulationOptions simulation_options(bool sensitivities) const {
+    sim::SimulationOptions o;
+    o.rel_tol = description.simulation.rel_tol;
+    o.abs_tol = description.simulation.abs_tol;
+    o.t_max = description.simulation.max_phase_time;
+    o.max_events = 1;
+    // A phase that needs this many steps has gone wrong (e.g. it crossed a non-smooth point of the
+    // flow); fail fast instead of grinding.
+    o.max_num_steps = 20000;
+    o.sensitivities = sensitivities;
+    o.record_trajectory = false;
+    o.record_events = false;
+    return o;
+  }
+
+  const opt::SetSpan& span(const std::string& name) const { return spans.at(name); }
+  bool has_set(const std::string& name) const { return spans.count(name) > 0; }
+
+  Eigen::VectorXd start(const Eigen::VectorXd& w, int k) const { return w.segment(start_offset[static_cast<size_t>(k)], 2 * n); }
+
+  // p(w) and, if asked, dp/dw (np × nw). Returns false if a phase rate after a transition is 0.
+  bool assemble(const Eigen::VectorXd& w, Eigen::VectorXd& p, Eigen::MatrixXd* dp) const {
+    p = base_p;
+    if (dp) dp->setZero(np, nw);
+    for (int v = 0; v < nw; ++v) {
+      const auto& t = targets[static_cast<size_t>(v)];
+      if (t.parameter < 0) continue;
+      p[t.parameter] = w[v];
+      if (dp) (*dp)(t.parameter, v) = 1.0;
+    }
+    bool ok = true;
+    for (const auto& D : domains) {
+      const int k0 = D.first_phase;
+      const int off = start_offset[static_cast<size_t>(k0)];
+      const Eigen::VectorXd z = start(w, k0);
+      const Eigen::VectorXd q = z.head(n), dq = z.tail(n);
+      const Eigen::VectorXd& c = D.structure.phase_gradient;
+      const double theta_plus = c.dot(q) + D.structure.phase_offset;
+      p[D.theta_offset] = theta_plus;
+      if (dp) {
+        dp->row(D.theta_offset).setZero();
+        dp->row(D.theta_offset).segment(off, n) = c.transpose();
+      }
+      if (!exact) continue;
+      const Eigen::MatrixXd& H = D.structure.output_matrix;
+      const int M = D.degree;
+      const Eigen::VectorXd y = H * q + D.structure.output_offset;
+      const Eigen::VectorXd ydot = H * dq;
+      const double theta_minus = p[D.theta_offset + 1];
+      const double rate = c.dot(dq);
+      const double span = theta_minus - theta_plus;
+      if (!(std::abs(rate) > 1e-12) || span == 0.0) {
+        ok = false;
+        continue;
+      }
+      const double f = span / (M * rate);
+      for (int i = 0; i < D.outputs; ++i) {
+        const int a0 = D.alpha_offset + i, a1 = D.alpha_offset + i + D.outputs;
+        p[a0] = y[i];
+        p[a1] = y[i] + ydot[i] * f;
+        if (!dp) continue;
+        dp->row(a0).setZero();
+        dp->row(a1).setZero();
+        dp->row(a0).segment(off, n) = H.row(i);
+        // f = (θ⁻ − c·q − θ₀)/(M c·q̇): df/dq = −cᵀ/(M rate), df/dq̇ = −f cᵀ/rate, df/dθ⁻ = 1/(M rate).
+        dp->row(a1).segment(off, n) = H.row(i) - ydot[i] / (M * rate) * c.transpose();
+        dp->row(a1).segment(off + n, n) = f * H.row(i) - ydot[i] * f / rate * c.transpose();
+        dp->row(a1) += ydot[i] / (M * rate) * dp->row(D.theta_offset + 1);
+      }
+    }
+    return ok;
+  }
+
+  const Evaluation& evaluate(const Eigen::VectorXd& w, bool jacobians) const {
+    if (cache.has_values && cache.w.size() == w.size() && cache.w == w && (!jacobians || cache.has_jacobians))
+      return cache;
+    Evaluation& e = cache;
+    e = Evaluation{};
+    e.w = w;
+    e.has_values = true;
+    e.has_jacobians = jacobians;
+    e.phases.resize(phases.size());
+    if (!assemble(w, e.p, jacobians ? &e.dp : nullptr)) {
+      e.failure = "a phase starts with zero phase rate (hybrid invariance undefined)";
+      return e;
+    }
+    auto& simulator = jacobians ? sensitivity_simulator : values_simulator;
+    if (!simulator) simulator = std::make_unique<sim::Simulator>(*cl, simulation_options(jacobians));
+    e.ok = true;
+    const auto& layout = cl->state_layout();
+    for (size_t k = 0; k < phases.size(); ++k) {
+      const Phase& ph = phases[k];
+      PhaseEvaluation& r = e.phases[k];
+      const Eigen::VectorXd z = start(w, static_cast<int>(k));
+      const Eigen::VectorXd x0 = cl->make_state(ph.domain, z.head(n), z.tail(n), e.p);
+      const sim::SimulationResult run = simulator->run(
+          ph.domain, 0.0, x0, e.p, sim::StopCondition::at_event(ph.domain, ph.end_guard, sim::StopCondition::Side::before_reset));
+      if (run.stop_reason != sim::StopReason::reached_stop_event || !run.final_state.allFinite()) {
+        r.failure = ph.name + ": " + sim::to_string(run.stop_reason) + (run.message.empty() ? "" : " (" + run.message + ")");
+        e.ok = false;
+        e.failure = r.failure;
+        return e;
+      }
+      r.ok = true;
+      r.duration = run.final_time;
+      r.x_minus = run.final_state;
+      r.x_plus.resize(N);
+      cl->reset(ph.domain, ph.end_guard, r.x_minus, e.p, r.x_plus);
+      if (!jacobians) continue;
+      const sim::StepJacobians& J = *run.jacobians;
+      const int off = start_offset[k];
+      r.d_minus = J.dxf_dp * e.dp;
+      r.d_minus.middleCols(off, n) += J.dxf_dx0.middleCols(layout.q_offset, n);
+      r.d_minus.middleCols(off + n, n) += J.dxf_dx0.middleCols(layout.dq_offset, n);
+      r.d_duration = J.dtf_dp * e.dp;
+      r.d_duration.segment(off, n) += J.dtf_dx0.segment(layout.q_offset, n);
+      r.d_duration.segment(off + n, n) += J.dtf_dx0.segment(layout.dq_offset, n);
+      Eigen::MatrixXd Rx = Eigen::MatrixXd::Zero(N, N), Rp = Eigen::MatrixXd::Zero(N, np);
+      cl->reset_jacobians(ph.domain, ph.end_guard, r.x_minus, e.p, Rx, Rp);
+      r.d_plus = Rx * r.d_minus + Rp * e.dp;
+    }
+    return e;
+  }
+
+  // The variable sets a phase's outcome depends on.
+  std::vector<std::string> phase_dependencies(int k) const {
+    std::vector<std::string> out;
+    const Phase& ph = phases[static_cast<size_t>(k)];
+    auto add = [&](const std::string& name) {
+      if (has_set(name) && std::find(out.begin(), out.end(), name) == out.end()) out.push_back(name);
+    };
+    add("start." + ph.name);
+    const DomainInfo& D = domains[static_cast<size_t>(domain_of_hybrid.at(ph.hybrid_domain))];
+    add("start." + phases[static_cast<size_t>(D.first_phase)].name);
+    add("alpha." + D.name);
+    add("theta_end." + D.name);
+    add("switch." + D.name);
+    add("vc." + ph.name);
+    return out;
+  }
+
+  std::vector<std::string> all_dependencies() const {
+    std::vector<std::string> out;
+    for (size_t k = 0; k < phases.size(); ++k)
+      for (const auto& s : phase_dependencies(static_cast<int>(k)))
+        if (std::find(out.begin(), out.end(), s) == out.end()) out.push_back(s);
+    return out;
+  }
+
+  // Step length (memory of the re-origin reset) and step time, with derivatives if asked.
+  void step(const Evaluation& e, double& length, double& time, Eigen::RowVectorXd* d_length,
+            Eigen::RowVectorXd* d_time) const {
+    const int slot = cl->state_layout().memory_step_length;
+    const PhaseEvaluation& last = e.phases.back();
+    length = last.x_plus[slot];
+    time = 0.0;
+    for (const auto& r : e.phases) time += r.duration;
+    if (d_length) *d_length = last.d_plus.row(slot);
+    if (d_time) {
+      d_time->setZero(nw);
+      for (const auto& r : e.phases) *d_time += r.d_duration;
+    }
+  }
+};
+
+namespace {
+
+using Compute = std::function<void(const Core&, const Evaluation&, Eigen::Ref<Eigen::VectorXd>, Eigen::MatrixXd*)>;
+
+class GaitConstraint final : public opt::ConstraintSet {
+ public:
+  GaitConstraint(std::string name, Eigen::VectorXd lower, Eigen::VectorXd upper, Eigen::VectorXd scaling,
+                 std::vector<std::string> dependencies, std::shared_ptr<const Core> core, Compute compute)
+      : ConstraintSet(std::move(name), std::move(lower), std::move(upper), std::move(scaling)),
+        dependencies_(std::move(dependencies)),
+        core_(std::move(core)),
+        compute_(std::move(compute)) {}
+
+  std::vector<std::string> dependencies() const override { return dependencies_; }
+
+  void evaluate(const opt::VariableValues& x, Eigen::Ref<Eigen::VectorXd> g) const override {
+    const Evaluation& e = core_->evaluate(x.all(), false);
+    if (!e.ok) {
+      g.setConstant(kNaN);
+      return;
+    }
+    compute_(*core_, e, g, nullptr);
+  }
+
+  void jacobian_block(const opt::VariableValues& x, const std::string& variable_set,
+                      Eigen::Ref<Eigen::VectorXd> values) const override {
+    const Evaluation& e = core_->evaluate(x.all(), true);
+    if (!e.ok) {
+      values.setConstant(kNaN);
+      return;
+    }
+    Eigen::VectorXd g(size());
+    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(size(), core_->nw);
+    compute_(*core_, e, g, &J);
+    const auto& span = core_->span(variable_set);
+    opt::dense_block(values, size(), span.size) = J.middleCols(span.offset, span.size);
+  }
+
+ private:
+  std::vector<std::string> dependencies_;
+  std::shared_ptr<const Core> core_;
+  Compute compute_;
+};
+
+using CostCompute = std::function<double(const Core&, const Evaluation&, Eigen::RowVectorXd*)>;
+
+class GaitCost final : public opt::CostTerm {
+ public:
+  GaitCost(std::string name, double weight, std::vector<std::string> dependencies, std::shared_ptr<const Core> core,
+           CostCompute compute)
+      : CostTerm(std::move(name), weight),
+        dependencies_(std::move(dependencies)),
+        core_(std::move(core)),
+        compute_(std::move(compute)) {}
+  std::vector<std::string> dependencies() const override { return dependencies_; }
+  double evaluate(const opt::VariableValues& x) const override {
+    const Evaluation& e = core_->evaluate(x.all(), false);
+    return e.ok ? compute_(*core_, e, nullptr) : kNaN;
+  }
+  void gradient_block(const opt::VariableValues& x, const std::string& variable_set,
+                      Eigen::Ref<Eigen::VectorXd> gradient) const override {
+    const Evaluation& e = core_->evaluate(x.all(), true);
+    if (!e.ok) {
+      gradient.setConstant(kNaN);
+      return;
+    }
+    Eigen::RowVectorXd d;
+    compute_(*core_, e, &d);
+    const auto& span = core_->span(variable_set);
+    gradient = d.segment(span.offset, span.size).transpose();
+  }
+
+ private:
+  std::vector<std::string> dependencies_;
+  std::shared_ptr<const Core> core_;
+  CostCompute compute_;
+};
+
+// Coordinates held by holonomic coordinate constraints of a hybrid-model domain, with values.
+std::map<int, double> pinned_coordinates(const hzd::HybridPlant& plant, int hybrid) {
+  std::map<int, double> out;
+  for (const auto& c : plant.domains()[static_cast<size_t>(hybrid)].constraints)
+    if (c.kind == hzd::PlantConstraint::Kind::coordinate) out[c.coordinate] = c.value;
+  return out;
+}
+
+Scales make_scales(const hzd::ClosedLoop& cl, const ScalingSettings& s) {
+  const auto& robot = cl.plant().description();
+  const int n = robot.num_coordinates();
+  Scales out;
+  out.length = s.length;
+  out.time = s.time;
+  out.coordinate = Eigen::VectorXd::Ones(n);
+  for (int j = 0; j < n; ++j) {
+    double length_gain = 0.0, angle_gain = 0.0;
+    for (size_t i = 0; i < robot.linkage_coordinates.size(); ++i) {
+      const auto& lc = robot.linkage_coordinates[i];
+      const auto& body = robot.bodies[static_cast<size_t>(lc.body_index)];
+      const bool is_length = (body.joint == robot::JointKind::prismatic) ||
+                             (body.joint == robot::JointKind::planar && lc.component < 2);
+      const double t = std::abs(robot.transmission(static_cast<Eigen::Index>(i), j));
+      double& gain = is_length ? length_gain : angle_gain;
+      gain = std::max(gain, t);
+    }
+    if (length_gain > 0.0)
+      out.coordinate[j] = s.length / length_gain;
+    else if (angle_gain > 0.0)
+      out.coordinate[j] = 1.0 / angle_gain;
+  }
+  double mass = 0.0;
+  for (const auto& b : robot.bodies) mass += b.mass;
+  if (robot.boom) mass += robot.boom->weight_mass;
+  out.weight = mass * robot.gravity.norm();
+  out.force = s.force.value_or(out.weight > 0.0 ? out.weight : 1.0);
+  out.torque.resize(static_cast<Eigen::Index>(robot.actuators.size()));
+  for (size_t a = 0; a < robot.actuators.size(); ++a)
+    out.torque[static_cast<Eigen::Index>(a)] =
+        s.torque.value_or(robot.actuators[a].torque_limit ? *robot.actuators[a].torque_limit : out.weight * s.length);
+  return out;
+}
+
+std::string hybrid_name(const hzd::ClosedLoop& cl, int hybrid) {
+  return cl.plant().domains()[static_cast<size_t>(hybrid)].name;
+}
+
+}  // namespace
+
+struct GaitNlp::Impl {
+  std::shared_ptr<Core> core;
+  opt::Problem problem;
+  double cost_weight = 1.0;
+};
+
+GaitNlp::~GaitNlp() = default;
+
+GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, OptimisationDescription description,
+                 double target_speed, const GaitPoint& initial)
+    : impl_(std::make_unique<Impl>()) {
+  if (!closed_loop) throw ConfigError("gait optimisation: no closed loop");
+  if (closed_loop->correction_polynomials())
+    throw ConfigError("gait optimisation: build the closed loop with correction polynomials off "
+                      "(ClosedLoopOptions::correction_polynomials = false); invariance is imposed on the coefficients");
+  if (!std::isfinite(target_speed) || !(target_speed > 0.0))
+    throw DataError("gait optimisation: target speed must be > 0, got " + std::to_string(target_speed));
+  auto core = std::make_shared<Core>();
+  impl_->core = core;
+  Core& C = *core;
+  C.cl = closed_loop;
+  const hzd::ClosedLoop& cl = *closed_loop;
+  C.description = std::move(description);
+  const OptimisationDescription& desc = C.description;
+  C.speed = target_speed;
+  C.phases = step_phases(cl);
+  C.exact = desc.variables.hybrid_invariance == InvarianceMode::exact;
+  C.n = cl.plant().num_coordinates();
+  C.N = cl.state_dim();
+  C.np = cl.param_dim();
+  const int n = C.n;
+  const int K = static_cast<int>(C.phases.size());
+  if (initial.parameters.size() != C.np || static_cast<int>(initial.starts.size()) != K)
+    throw ConfigError("gait optimisation: the initial gait has " + std::to_string(initial.parameters.size()) +
+                      " parameters and " + std::to_string(initial.starts.size()) + " phase starts; expected " +
+                      std::to_string(C.np) + " and " + std::to_string(K));
+  for (const auto& s : initial.starts)
+    if (s.size() != 2 * n) throw ConfigError("gait optimisation: a phase start state is not (q, q̇) of size 2n");
+  C.base_p = initial.parameters;
+  C.scales = make_scales(cl, desc.scaling);
+  const Scales& sc = C.scales;
+  const auto& layout = cl.parameter_layout();
+  const auto& robot = cl.plant().description();
+
+  for (int k = 0; k < K; ++k) {
+    const Phase& ph = C.phases[static_cast<size_t>(k)];
+    if (ph.first_of_domain) {
+      DomainInfo D;
+      D.hybrid = ph.hybrid_domain;
+      D.name = hybrid_name(cl, ph.hybrid_domain);
+      D.first_phase = k;
+      D.structure = cl.constraint_structure(ph.hybrid_domain);
+      D.outputs = D.structure.num_outputs();
+      D.degree = D.structure.degree;
+      D.alpha_offset = layout.block("alpha." + D.name).offset;
+      D.theta_offset = layout.block("theta." + D.name).offset;
+      if (const auto* b = layout.find_block("switch." + D.name))
+        for (int i = 0; i < b->size; ++i) D.switch_indices.push_back(b->offset + i);
+      D.phase_scale = D.structure.phase_gradient.cwiseAbs().dot(sc.coordinate);
+      D.output_scale = D.structure.output_matrix.cwiseAbs() * sc.coordinate;
+      C.domain_of_hybrid[D.hybrid] = static_cast<int>(C.domains.size());
+      C.domains.push_back(std::move(D));
+    }
+    DomainInfo& D = C.domains[static_cast<size_t>(C.domain_of_hybrid.at(ph.hybrid_domain))];
+    D.last_phase = k;
+  }
+
+  std::set<int> fixed(desc.variables.fixed_indices.begin(), desc.variables.fixed_indices.end());
+  std::map<int, std::pair<double, double>> user_bounds;
+  for (const auto& b : desc.variables.bounds) user_bounds[b.index] = {b.lower, b.upper};
+
+  // ---- variable sets ----
+  opt::Problem& problem = impl_->problem;
+  Eigen::Index offset = 0;
+  auto add_set = [&](const std::string& name, const std::vector<VariableTarget>& targets, Eigen::VectorXd init,
+                     Eigen::VectorXd lower, Eigen::VectorXd upper, Eigen::VectorXd scale) {
+    if (targets.empty()) return;
+    for (Eigen::Index i = 0; i < init.size(); ++i) init[i] = std::clamp(init[i], lower[i], upper[i]);
+    problem.add_variable_set(opt::VariableSet(name, init, lower, upper, scale));
+    C.spans[name] = {name, offset, static_cast<Eigen::Index>(targets.size())};
+    offset += static_cast<Eigen::Index>(targets.size());
+    C.targets.insert(C.targets.end(), targets.begin(), targets.end());
+  };
+  auto parameter_set = [&](const std::string& name, const std::vector<int>& indices,
+                           const std::function<double(int)>& scale_of,
+                           const std::function<std::pair<double, double>(int)>& bounds_of) {
+    std::vector<VariableTarget> targets;
+    std::vector<double> init, lo, hi, scale;
+    for (int index : indices) {
+      if (fixed.count(index)) continue;
+      targets.push_back({-1, -1, index});
+      init.push_back(initial.parameters[index]);
+      auto b = bounds_of(index);
+      if (const auto it = user_bounds.find(index); it != user_bounds.end()) {
+        b.first = std::max(b.first, it->second.first);
+        b.second = std::min(b.second, it->second.second);
+        if (b.first > b.second) b = it->second;
+      }
+      lo.push_back(b.first);
+      hi.push_back(b.second);
+      scale.push_back(scale_of(index));
+    }
+    auto vec = [](const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())).eval(); };
+    add_set(name, targets, vec(init), vec(lo), vec(hi), vec(scale));
+  };
+  const auto unbounded = [](int) { return std::pair<double, double>(-opt::infinity, opt::infinity); };
+
+  C.start_offset.assign(static_cast<size_t>(K), -1);
+  for (int k = 0; k < K; ++k) {
+    const Phase& ph = C.phases[static_cast<size_t>(k)];
+    std::vector<VariableTarget> targets;
+    for (int j = 0; j < 2 * n; ++j) targets.push_back({k, j, -1});
+    Eigen::VectorXd scale(2 * n);
+    scale << sc.coordinate, sc.coordinate / sc.time;
+    C.start_offset[static_cast<size_t>(k)] = static_cast<int>(offset);
+    add_set("start." + ph.name, targets, initial.starts[static_cast<size_t>(k)],
+            Eigen::VectorXd::Constant(2 * n, -opt::infinity), Eigen::VectorXd::Constant(2 * n, opt::infinity), scale);
+  }
+
+  for (const DomainInfo& D : C.domains) {
+    // Convex-hull bounds: an output that is (up to scale) a limited combination once the domain's
+    // pinned coordinates are substituted keeps its whole curve in range if its coefficients do.
+    const auto pinned = pinned_coordinates(cl.plant(), D.hybrid);
+    std::vector<std::pair<double, double>> hull(static_cast<size_t>(D.outputs),
+                                                {-opt::infinity, opt::infinity});
+    if (desc.constraints.workspace)
+      for (const auto& limit : robot.limits) {
+        Eigen::VectorXd c = limit.coordinate.coefficients;
+        double c0 = limit.coordinate.offset;
+        for (const auto& [j, value] : pinned) {
+          c0 += c[j] * value;
+          c[j] = 0.0;
+        }
+        if (c.cwiseAbs().maxCoeff() == 0.0) continue;
+        for (int i = 0; i < D.outputs; ++i) {
+          const Eigen::VectorXd h = D.structure.output_matrix.row(i).transpose();
+          Eigen::Index j;
+          h.cwiseAbs().maxCoeff(&j);
+          const double a = c[j] / h[j];
+          if (a == 0.0 || (c - a * h).norm() > 1e-12 * c.norm()) continue;
+          const double y0 = D.structure.output_offset[i];
+          double lo = (limit.lower - c0) / a + y0, hi = (limit.upper - c0) / a + y0;
+          if (a < 0.0) std::swap(lo, hi);
+          auto& b = hull[static_cast<size_t>(i)];
+          b.first = std::max(b.first, lo);
+          b.second = std::min(b.second, hi);
+        }
+      }
+    std::vector<int> alpha;
+    for (int k = C.exact ? 2 : 0; k <= D.degree; ++k)
+      for (int i = 0; i < D.outputs; ++i) alpha.push_back(D.alpha_offset + i + D.outputs * k);
+    parameter_set("alpha." + D.name, alpha,
+                  [&](int index) { return std::max(1e-3, D.output_scale[(index - D.alpha_offset) % D.outputs]); },
+                  [&](int index) {
+                    const auto b = hull[static_cast<size_t>((index - D.alpha_offset) % D.outputs)];
+                    return b.first <= b.second ? b : std::pair<double, double>(-opt::infinity, opt::infinity);
+                  });
+    parameter_set("theta_end." + D.name, {D.theta_offset + 1}, [&](int) { return D.phase_scale; }, unbounded);
+    if (desc.variables.switches)
+      parameter_set("switch." + D.name, D.switch_indices, [&](int) { return D.phase_scale; }, unbounded);
+  }
+  if (desc.variables.virtual_compliance)
+    for (const Phase& ph : C.phases) {
+      const auto* block = layout.find_block("vc." + ph.name);
+      if (!block) continue;
+      const auto& dc = cl.domain_controller(ph.domain);
+      std::vector<int> indices;
+      std::map<int, std::pair<double, double>> bound;
+      std::map<int, double> scale;
+      for (const auto& vc : dc.virtual_compliance) {
+        const int ks = layout.entry("vc." + ph.name + "." + vc.input + ".stiffness");
+        const int kr = layout.entry("vc." + ph.name + "." + vc.input + ".rest");
+        indices.push_back(ks);
+        indices.push_back(kr);
+        const double q_scale = vc.coordinate.coefficients.cwiseAbs().dot(sc.coordinate);
+        double u_scale = 1.0;
+        for (size_t a = 0; a < robot.actuators.size(); ++a)
+          if (robot.actuators[a].name == vc.input) u_scale = sc.torque[static_cast<Eigen::Index>(a)];
+        scale[ks] = u_scale / std::max(q_scale, 1e-12);
+        scale[kr] = q_scale;
+        bound[ks] = {0.0, opt::infinity};
+        bound[kr] = {-opt::infinity, opt::infinity};
+      }
+      parameter_set("vc." + ph.name, indices, [&](int i) { return scale.at(i); }, [&](int i) { return bound.at(i); });
+    }
+  C.nw = static_cast<int>(offset);
+
+  // ---- constraint sets ----
+  const std::shared_ptr<const Core> cc = core;
+  const auto& state = cl.state_layout();
+  auto add_constraint = [&](const std::string& name, Eigen::VectorXd lo, Eigen::VectorXd hi, Eigen::VectorXd scale,
+                            std::vector<std::string> deps, Compute compute) {
+    if (lo.size() == 0) return;
+    problem.add_constraint_set(std::make_shared<GaitConstraint>(name, std::move(lo), std::move(hi), std::move(scale),
+                                                                std::move(deps), cc, std::move(compute)));
+  };
+
+  for (int k = 0; k < K; ++k) {
+    const int prev = (k + K - 1) % K;
+    std::vector<std::string> deps = C.phase_dependencies(prev);
+    const std::string own = "start." + C.phases[static_cast<size_t>(k)].name;
+    if (std::find(deps.begin(), deps.end(), own) == deps.end()) deps.push_back(own);
+    Eigen::VectorXd scale(2 * n);
+    scale << sc.coordinate, sc.coordinate / sc.time;
+    add_constraint("continuity." + C.phases[static_cast<size_t>(k)].name, Eigen::VectorXd::Zero(2 * n),
+                   Eigen::VectorXd::Zero(2 * n), scale, deps,
+                   [k, prev](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+                     const auto& st = c.cl->state_layout();
+                     const PhaseEvaluation& r = e.phases[static_cast<size_t>(prev)];
+                     const int n = c.n;
+                     g.head(n) = r.x_plus.segment(st.q_offset, n) - c.start(e.w, k).head(n);
+                     g.tail(n) = r.x_plus.segment(st.dq_offset, n) - c.start(e.w, k).tail(n);
+                     if (!J) return;
+                     J->topRows(n) = r.d_plus.middleRows(st.q_offset, n);
+                     J->bottomRows(n) = r.d_plus.middleRows(st.dq_offset, n);
+                     J->middleCols(c.start_offset[static_cast<size_t>(k)], 2 * n) -= Eigen::MatrixXd::Identity(2 * n, 2 * n);
+                   });
+  }
+
+  for (const DomainInfo& D : C.domains) {
+    const int last = D.last_phase;
+    const int hybrid = D.hybrid;
+    const double s_end = desc.constraints.phase_end;
+    add_constraint("phase_end." + D.name, Eigen::VectorXd::Constant(1, s_end), Eigen::VectorXd::Constant(1, s_end),
+                   Eigen::VectorXd::Ones(1), C.phase_dependencies(last),
+                   [last, hybrid](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+                     // s(q⁻) = (θ(q⁻) − θ⁺)/(θ⁻ − θ⁺)
+                     const DomainInfo& d = c.domains[static_cast<size_t>(c.domain_of_hybrid.at(hybrid))];
+                     const auto& st = c.cl->state_layout();
+                     const PhaseEvaluation& r = e.phases[static_cast<size_t>(last)];
+                     const Eigen::VectorXd& cg = d.structure.phase_gradient;
+                     const double theta = cg.dot(r.x_minus.segment(st.q_offset, c.n)) + d.structure.phase_offset;
+                     const double tp = e.p[d.theta_offset], tm = e.p[d.theta_offset + 1];
+                     const double span = tm - tp;
+                     const double s = (theta - tp) / span;
+                     g[0] = s;
+                     if (J)
+                       J->row(0) = (cg.transpose() * r.d_minus.middleRows(st.q_offset, c.n) - e.dp.row(d.theta_offset) -
+                                    s * (e.dp.row(d.theta_offset + 1) - e.dp.row(d.theta_offset))) /
+                                   span;
+                   });
+    if (!D.switch_indices.empty()) {
+      const int S = static_cast<int>(D.switch_indices.size());
+      std::vector<std::string> deps = C.phase_dependencies(D.first_phase);
+      add_constraint("switch_order." + D.name, Eigen::VectorXd::Constant(S, 0.02), Eigen::VectorXd::Constant(S, 0.98),
+                     Eigen::VectorXd::Ones(S), deps,
+                     [hybrid](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+                       const DomainInfo& d = c.domains[static_cast<size_t>(c.domain_of_hybrid.at(hybrid))];
+                       const double tp = e.p[d.theta_offset], tm = e.p[d.theta_offset + 1];
+                       for (size_t i = 0; i < d.switch_indices.size(); ++i) {
+                         const double ts = e.p[d.switch_indices[i]];
+                         g[static_cast<Eigen::Index>(i)] = (ts - tp) / (tm - tp);
+                         if (!J) continue;
+                         // s = (θ_s − θ⁺)/(θ⁻ − θ⁺)
+                         const double span = tm - tp;
+                         J->row(static_cast<Eigen::Index>(i)) = e.dp.row(d.switch_indices[i]) / span -
+                                                                 (ts - tp) / (span * span) * e.dp.row(d.theta_offset + 1) +
+                                                                 (ts - tm) / (span * span) * e.dp.row(d.theta_offset);
+                       }
+                     });
+    }
+    if (!C.exact) {
+      const int p_d = D.outputs;
+      Eigen::VectorXd scale(2 * p_d);
+      scale << D.output_scale.cwiseMax(1e-3), D.output_scale.cwiseMax(1e-3);
+      std::vector<std::string> deps = {"start." + C.phases[static_cast<size_t>(D.first_phase)].name};
+      for (const std::string& s : {"alpha." + D.name, "theta_end." + D.name})
+        if (C.has_set(s)) deps.push_back(s);
+      add_constraint("invariance." + D.name, Eigen::VectorXd::Zero(2 * p_d), Eigen::VectorXd::Zero(2 * p_d), scale, deps,
+                     [hybrid](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+                       const DomainInfo& d = c.domains[static_cast<size_t>(c.domain_of_hybrid.at(hybrid))];
+                       const int n = c.n, off = c.start_offset[static_cast<size_t>(d.first_phase)];
+                       const Eigen::VectorXd z = c.start(e.w, d.first_phase);
+                       const Eigen::MatrixXd& H = d.structure.output_matrix;
+                       const Eigen::VectorXd& cg = d.structure.phase_gradient;
+                       const Eigen::VectorXd y = H * z.head(n) + d.structure.output_offset, ydot = H * z.tail(n);
+                       const double tp = e.p[d.theta_offset], tm = e.p[d.theta_offset + 1];
+                       const double rate = cg.dot(z.tail(n));
+                       const int M = d.degree, P = d.outputs;
+                       const double f = (tm - tp) / (M * rate);
+                       for (int i = 0; i < P; ++i) {
+                         const int a0 = d.alpha_offset + i, a1 = d.alpha_offset + i + P;
+                         g[i] = e.p[a0] - y[i];
+                         g[P + i] = e.p[a1] - e.p[a0] - ydot[i] * f;
+                         if (!J) continue;
+                         J->row(i) = e.dp.row(a0);
+                         J->row(i).segment(off, n) -= H.row(i);
+                         Eigen::RowVectorXd df = (e.dp.row(d.theta_offset + 1) - e.dp.row(d.theta_offset)) / (M * rate);
+                         df.segment(off + n, n) -= f / rate * cg.transpose();
+                         J->row(P + i) = e.dp.row(a1) - e.dp.row(a0) - ydot[i] * df;
+                         J->row(P + i).segment(off + n, n) -= f * H.row(i);
+                       }
+                     });
+    }
+  }
+
+  // Path-constraint integrals, summed over the phases.
+  {
+    struct PathRow {
+      int slot;
+      double scale;
+    };
+    std::vector<PathRow> rows;
+    std::vector<std::string> names;
+    const double T = sc.time;
+    bool any_limit = false;
+    for (const auto& a : robot.actuators) any_limit = any_limit || a.torque_limit.has_value();
+    double torque2 = 0.0;
+    for (Eigen::Index a = 0; a < sc.torque.size(); ++a) torque2 = std::max(torque2, sc.torque[a] * sc.torque[a]);
+    bool any_normal = false, any_tangential = false, any_clearance = false;
+    for (const auto& ph : C.phases) {
+      for (const auto& c : cl.plant().domains()[static_cast<size_t>(ph.hybrid_domain)].constraints)
+        if (c.kind == hzd::PlantConstraint::Kind::point) (c.axis == 1 ? any_normal : any_tangential) = true;
+      any_clearance = any_clearance || cl.domain_controller(ph.domain).clearance.has_value();
+    }
+    const auto& path = cl.description().path;
+    const auto& cs = desc.constraints;
+    auto add_row = [&](const char* name, int slot, double scale) {
+      rows.push_back({slot, scale});
+      names.push_back(name);
+    };
+    if (cs.torque_limits && any_limit) add_row("torque_limit", state.acc_torque_limit, torque2 * T);
+    if (cs.normal_force && any_normal) add_row("normal_force", state.acc_normal_force, sc.force * sc.force * T);
+    if (cs.friction && any_normal && any_tangential) add_row("friction", state.acc_friction, sc.force * sc.force * T);
+    if (cs.clearance && any_clearance) add_row("clearance", state.acc_clearance, sc.length * sc.length * T);
+    if (cs.phase_monotone && path.min_phase_rate > 0.0) add_row("phase_rate", state.acc_phase_rate, 1.0 / T);
+    const int R = static_cast<int>(rows.size());
+    Eigen::VectorXd lo = Eigen::VectorXd::Constant(R, -opt::infinity), hi(R), scale(R);
+    for (int r = 0; r < R; ++r) {
+      scale[r] = rows[static_cast<size_t>(r)].scale;
+      hi[r] = cs.path_tolerance * scale[r];
+    }
+    core->path_row_names = names;
+    add_constraint("path", lo, hi, scale, C.all_dependencies(),
+                   [rows](const Core&, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+                     for (size_t r = 0; r < rows.size(); ++r) {
+                       g[static_cast<Eigen::Index>(r)] = 0.0;
+                       if (J) J->row(static_cast<Eigen::Index>(r)).setZero();
+                       for (const auto& ph : e.phases) {
+                         g[static_cast<Eigen::Index>(r)] += ph.x_minus[rows[r].slot];
+                         if (J) J->row(static_cast<Eigen::Index>(r)) += ph.d_minus.row(rows[r].slot);
+                       }
+                     }
+                   });
+  }
+
+  if (desc.constraints.speed) {
+    const double tol = desc.constraints.speed_tolerance;
+    add_constraint("speed", Eigen::VectorXd::Constant(1, target_speed - tol), Eigen::VectorXd::Constant(1, target_speed + tol),
+                   Eigen::VectorXd::Constant(1, target_speed), C.all_dependencies(),
+                   [](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+                     double L, T;
+                     Eigen::RowVectorXd dL, dT;
+                     c.step(e, L, T, J ? &dL : nullptr, J ? &dT : nullptr);
+                     g[0] = L / T;
+                     if (J) J->row(0) = dL / T - L / (T * T) * dT;
+                   });
+  }
+
+  for (const auto& f : desc.constraints.domain_fractions) {
+    std::vector<int> members;
+    for (int k = 0; k < K; ++k)
+      if (C.phases[static_cast<size_t>(k)].hybrid_domain == f.hybrid_domain) members.push_back(k);
+    if (members.empty())
+      throw ConfigError(desc.file + ": optimisation.constraints.domain_fractions: domain '" + f.domain +
+                        "' is not part of the step");
+    add_constraint("fraction." + f.domain, Eigen::VectorXd::Constant(1, f.lower), Eigen::VectorXd::Constant(1, f.upper),
+                   Eigen::VectorXd::Ones(1), C.all_dependencies(),
+                   [members](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+                     double L, T, t = 0.0;
+                     Eigen::RowVectorXd dT, dt = Eigen::RowVectorXd::Zero(c.nw);
+                     c.step(e, L, T, nullptr, J ? &dT : nullptr);
+                     for (int k : members) {
+                       t += e.phases[static_cast<size_t>(k)].duration;
+                       if (J) dt += e.phases[static_cast<size_t>(k)].d_duration;
+                     }
+                     g[0] = t / T;
+                     if (J) J->row(0) = dt / T - t / (T * T) * dT;
+                   });
+  }
+
+  if (desc.constraints.workspace && !robot.limits.empty()) {
+    struct LimitRow {
+      int phase;
+      Eigen::VectorXd c;
+      double c0;
+    };
+    std::vector<LimitRow> rows;
+    std::vector<double> lo, hi, scale;
+    for (int k = 0; k < K; ++k) {
+      const auto pinned = pinned_coordinates(cl.plant(), C.phases[static_cast<size_t>(k)].hybrid_domain);
+      for (const auto& limit : robot.limits) {
+        bool free = false;
+        for (int j = 0; j < n; ++j)
+          if (limit.coordinate.coefficients[j] != 0.0 && !pinned.count(j)) free = true;
+        if (!free) continue;
+        rows.push_back({k, limit.coordinate.coefficients, limit.coordinate.offset});
+        lo.push_back(limit.lower);
+        hi.push_back(limit.upper);
+        scale.push_back(std::max(limit.upper - limit.lower, 1e-6));
+        core->workspace_row_names.push_back(limit.name + "@" + C.phases[static_cast<size_t>(k)].name);
+      }
+    }
+    auto vec = [](const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())).eval(); };
+    add_constraint("workspace", vec(lo), vec(hi), vec(scale), C.all_dependencies(),
+                   [rows](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+                     const auto& st = c.cl->state_layout();
+                     for (size_t r = 0; r < rows.size(); ++r) {
+                       const PhaseEvaluation& ph = e.phases[static_cast<size_t>(rows[r].phase)];
+                       g[static_cast<Eigen::Index>(r)] = rows[r].c.dot(ph.x_minus.segment(st.q_offset, c.n)) + rows[r].c0;
+                       if (J) J->row(static_cast<Eigen::Index>(r)) = rows[r].c.transpose() * ph.d_minus.middleRows(st.q_offset, c.n);
+                     }
+                   });
+  }
+
+  // ---- cost ----
+  {
+    const CostKind kind = desc.cost.kind;
+    const double kappa = desc.cost.loss_coefficient;
+    Eigen::VectorXd inverse_limit2(sc.torque.size());
+    for (Eigen::Index a = 0; a < sc.torque.size(); ++a) {
+      const auto& limit = robot.actuators[static_cast<size_t>(a)].torque_limit;
+      inverse_limit2[a] = limit ? 1.0 / (*limit * *limit) : 1.0;
+    }
+    const double torque2 = sc.torque.squaredNorm();
+    double reference = 1.0;
+    switch (kind) {
+      case CostKind::energy_per_distance: reference = torque2 * sc.time / sc.length; break;
+      case CostKind::torque_squared: reference = static_cast<double>(sc.torque.size()) * sc.time; break;
+      case CostKind::cost_of_transport: reference = kappa * torque2 * sc.time / (sc.weight * sc.length); break;
+    }
+    if (!(reference > 0.0) || !std::isfinite(reference)) reference = 1.0;
+    impl_->cost_weight = 1.0 / reference;
+    const double weight = sc.weight;
+    problem.add_cost_term(std::make_shared<GaitCost>(
+        to_string(kind), impl_->cost_weight, C.all_dependencies(), cc,
+        [kind, kappa, weight, inverse_limit2](const Core& c, const Evaluation& e, Eigen::RowVectorXd* d) {
+          const auto& st = c.cl->state_layout();
+          double effort = 0.0;
+          Eigen::RowVectorXd d_effort = Eigen::RowVectorXd::Zero(c.nw);
+          for (const auto& ph : e.phases) {
+            if (kind == CostKind::torque_squared) {
+              for (Eigen::Index a = 0; a < inverse_limit2.size(); ++a) {
+                effort += inverse_limit2[a] * ph.x_minus[st.acc_effort_actuator + a];
+                if (d) d_effort += inverse_limit2[a] * ph.d_minus.row(st.acc_effort_actuator + a);
+              }
+            } else {
+              effort += ph.x_minus[st.acc_effort];
+              if (d) d_effort += ph.d_minus.row(st.acc_effort);
+            }
+          }
+          if (kind == CostKind::torque_squared) {
+            if (d) *d = d_effort;
+            return effort;
+          }
+          double L, T;
+          Eigen::RowVectorXd dL;
+          c.step(e, L, T, d ? &dL : nullptr, nullptr);
+          const double factor = kind == CostKind::cost_of_transport ? kappa / weight : 1.0;
+          if (d) *d = factor * (d_effort / L - effort / (L * L) * dL);
+          return factor * effort / L;
+        }));
+  }
+}
+
+const opt::Problem& GaitNlp::problem() const { return impl_->problem; }
+const std::vector<Phase>& GaitNlp::phases() const { return impl_->core->phases; }
+const hzd::ClosedLoop& GaitNlp::closed_loop() const { return *impl_->core->cl; }
+std::shared_ptr<const hzd::ClosedLoop> GaitNlp::closed_loop_ptr() const { return impl_->core->cl; }
+const OptimisationDescription& GaitNlp::description() const { return impl_->core->description; }
+double GaitNlp::target_speed() const { return impl_->core->speed; }
+const Scales& GaitNlp::scales() const { return impl_->core->scales; }
+double GaitNlp::cost_weight() const { return impl_->cost_weight; }
+sim::SimulationOptions GaitNlp::simulation_options(bool sensitivities) const {
+  return impl_->core->simulation_options(sensitivities);
+}
+
+Eigen::VectorXd GaitNlp::encode(const GaitPoint& gait) const {
+  const Core& C = *impl_->core;
+  if (gait.parameters.size() != C.np || gait.starts.size() != C.phases.size())
+    throw ConfigError("GaitNlp::encode: the gait does not fit the closed loop");
+  Eigen::VectorXd w(C.nw);
+  for (int v = 0; v < C.nw; ++v) {
+    const auto& t = C.targets[static_cast<size_t>(v)];
+    if (t.parameter >= 0) {
+      w[v] = gait.parameters[t.parameter];
+    } else {
+      const auto& s = gait.starts[static_cast<size_t>(t.phase)];
+      if (s.size() != 2 * C.n) throw ConfigError("GaitNlp::encode: a start state is not (q, q̇) of size 2n");
+      w[v] = s[t.entry];
+    }
+  }
+  return w;
+}
+
+GaitPoint GaitNlp::decode(const Eigen::VectorXd& w) const {
+  const Core& C = *impl_->core;
+  if (w.size() != C.nw) throw ConfigError("GaitNlp::decode: point of size " + std::to_string(w.size()) + ", expected " + std::to_string(C.nw));
+  GaitPoint g;
+  C.assemble(w, g.parameters, nullptr);
+  for (size_t k = 0; k < C.phases.size(); ++k) g.starts.push_back(C.start(w, static_cast<int>(k)));
+  return g;
+}
+
+double GaitNlp::cost(const Eigen::VectorXd& w) const {
+  opt::Evaluator evaluator(impl_->problem);
+  return evaluator.objective(w) / impl_->cost_weight;
+}
+
+PhaseOutcome GaitNlp::simulate_phase(const GaitPoint& gait, int k, double sample_dt) const {
+  const Core& C = *impl_->core;
+  const Phase& ph = C.phases.at(static_cast<size_t>(k));
+  sim::SimulationOptions o = C.simulation_options(false);
+  o.record_trajectory = sample_dt > 0.0;
+  o.sample_dt = sample_dt;
+  o.record_events = true;
+  const auto& z = gait.starts.at(static_cast<size_t>(k));
+  const Eigen::VectorXd x0 = C.cl->make_state(ph.domain, z.head(C.n), z.tail(C.n), gait.parameters);
+  PhaseOutcome out;
+  out.simulation = sim::simulate(*C.cl, ph.domain, 0.0, x0, gait.parameters,
+                                 sim::StopCondition::at_event(ph.domain, ph.end_guard, sim::StopCondition::Side::before_reset), o);
+  const auto& run = out.simulation;
+  out.ok = run.stop_reason == sim::StopReason::reached_stop_event;
+  if (!out.ok) {
+    out.failure = ph.name + ": " + sim::to_string(run.stop_reason) + (run.message.empty() ? "" : " (" + run.message + ")");
+    return out;
+  }
+  out.duration = run.final_time;
+  out.x_minus = run.final_state;
+  out.x_plus.resize(C.N);
+  C.cl->reset(ph.domain, ph.end_guard, out.x_minus, gait.parameters, out.x_plus);
+  return out;
+}
+
+}  // namespace gait::gaitopt

@@ -1,0 +1,480 @@
+#include "gait/gaitopt/optimise.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <limits>
+#include <map>
+#include <sstream>
+
+#include "gait/errors.hpp"
+#include "gait/opt/evaluator.hpp"
+
+namespace gait::gaitopt {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+int channel(const std::vector<std::string>& names, const std::string& name) {
+  const auto it = std::find(names.begin(), names.end(), name);
+  return it == names.end() ? -1 : static_cast<int>(it - names.begin());
+}
+
+std::string format(double v) {
+  std::ostringstream s;
+  s.precision(6);
+  s << v;
+  return s.str();
+}
+
+// Points held on the ground in a hybrid-model domain.
+std::vector<std::string> held_points(const hzd::HybridPlant& plant, int hybrid) {
+  std::vector<std::string> out;
+  for (const auto& c : plant.domains()[static_cast<size_t>(hybrid)].constraints)
+    if (c.kind == hzd::PlantConstraint::Kind::point && std::find(out.begin(), out.end(), c.point) == out.end())
+      out.push_back(c.point);
+  return out;
+}
+
+bool ends_by_force(const hzd::HybridPlant& plant, const hzd::ClosedLoop& cl, const Phase& ph) {
+  if (!ph.last_of_domain) return false;
+  for (const auto& g : plant.domains()[static_cast<size_t>(ph.hybrid_domain)].guards)
+    if (g.name == ph.end_guard_name) return g.kind == hzd::PlantGuard::Kind::constraint_force;
+  (void)cl;
+  return false;
+}
+
+}  // namespace
+
+AcceptanceCriteria default_criteria(const OptimisationDescription& description) {
+  AcceptanceCriteria c;
+  c.fractions = description.constraints.domain_fractions;
+  return c;
+}
+
+AcceptanceReport check_gait(const GaitNlp& nlp, const GaitPoint& gait, const AcceptanceCriteria& criteria,
+                            double sample_dt) {
+  AcceptanceReport report;
+  GaitMetrics& m = report.metrics;
+  const hzd::ClosedLoop& cl = nlp.closed_loop();
+  const hzd::HybridPlant& plant = cl.plant();
+  const auto& robot = plant.description();
+  const auto& st = cl.state_layout();
+  const auto& phases = nlp.phases();
+  const int n = plant.num_coordinates();
+  const int K = static_cast<int>(phases.size());
+  const auto& guess = nlp.description().initial_guess;
+
+  m.actuator_names.clear();
+  m.peak_torque = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(robot.actuators.size()));
+  m.torque_limit = Eigen::VectorXd::Constant(static_cast<Eigen::Index>(robot.actuators.size()), kInf);
+  for (size_t a = 0; a < robot.actuators.size(); ++a) {
+    m.actuator_names.push_back(robot.actuators[a].name);
+    if (robot.actuators[a].torque_limit) m.torque_limit[static_cast<Eigen::Index>(a)] = *robot.actuators[a].torque_limit;
+  }
+  m.min_normal_force = kInf;
+  m.min_toe_clearance = kInf;
+
+  // One step by single shooting: every phase from where the previous one ended.
+  GaitPoint chained = gait;
+  double path_total = 0.0;
+  Eigen::VectorXd accumulators = Eigen::VectorXd::Zero(st.num_accumulators);
+  std::map<int, double> domain_time;
+  for (int k = 0; k < K; ++k) {
+    PhaseOutcome out = nlp.simulate_phase(chained, k, sample_dt);
+    if (!out.ok) {
+      m.failure = out.failure;
+      report.phases.push_back(std::move(out));
+      break;
+    }
+    m.step_time += out.duration;
+    domain_time[phases[static_cast<size_t>(k)].hybrid_domain] += out.duration;
+    accumulators += out.x_minus.segment(st.accumulator_offset, st.num_accumulators);
+    Eigen::VectorXd next(2 * n);
+    next << out.x_plus.segment(st.q_offset, n), out.x_plus.segment(st.dq_offset, n);
+    if (k + 1 < K) {
+      chained.starts[static_cast<size_t>(k + 1)] = next;
+    } else {
+      m.periodicity_error = (next - gait.starts[0]).cwiseAbs().maxCoeff();
+      m.step_length = out.x_plus[st.memory_step_length];
+    }
+    report.phases.push_back(std::move(out));
+  }
+  m.simulated = m.failure.empty() && static_cast<int>(report.phases.size()) == K;
+
+  if (m.simulated) {
+    m.speed = m.step_length / m.step_time;
+    for (const auto& [hd, t] : domain_time) {
+      m.domain_names.push_back(plant.domains()[static_cast<size_t>(hd)].name);
+      m.domain_fractions.push_back(t / m.step_time);
+      if (!held_points(plant, hd).empty() &&
+          std::find(held_points(plant, hd).begin(), held_points(plant, hd).end(), guess.stance_toe) !=
+              held_points(plant, hd).end())
+        m.contact_fraction += t / m.step_time;
+    }
+    const Eigen::VectorXd w = nlp.encode(gait);
+    m.cost = nlp.cost(w);
+
+    // Path integrals, scaled as in the NLP's "path" set.
+    const opt::Problem& problem = nlp.problem();
+    for (const auto& span : problem.layout().constraint_sets())
+      if (span.name == "path") {
+        const opt::ConstraintSet& set = problem.constraint_set("path");
+        opt::Evaluator evaluator(problem);
+        const opt::Solution s = evaluator.solution(w);
+        const Eigen::VectorXd g = s.constraint_values("path");
+        for (Eigen::Index r = 0; r < g.size(); ++r) path_total = std::max(path_total, g[r] / set.scaling()[r]);
+      }
+    m.max_path_integral = path_total;
+
+    // Samples: torques, forces, clearance, workspace.
+    const int swing = robot.point_index(guess.swing_toe), stance = robot.point_index(guess.stance_toe);
+    for (int k = 0; k < K; ++k) {
+      const Phase& ph = phases[static_cast<size_t>(k)];
+      const auto& run = report.phases[static_cast<size_t>(k)].simulation;
+      const auto held = held_points(plant, ph.hybrid_domain);
+      const bool force_end = ends_by_force(plant, cl, ph);
+      const double duration = report.phases[static_cast<size_t>(k)].duration;
+      for (const auto& seg : run.segments) {
+        const auto& names = seg.output_names;
+        std::vector<int> torque;
+        for (const auto& a : robot.actuators) torque.push_back(channel(names, "u." + a.name));
+        int normal = -1, tangential = -1;
+        if (std::find(held.begin(), held.end(), guess.stance_toe) != held.end()) {
+          normal = channel(names, "lambda." + guess.stance_toe + ".z");
+          tangential = channel(names, "lambda." + guess.stance_toe + ".x");
+        }
+        const auto X = seg.states();
+        const auto Y = seg.outputs();
+        for (Eigen::Index j = 0; j < seg.size(); ++j) {
+          const double t = seg.time[static_cast<size_t>(j)];
+          const Eigen::VectorXd q = X.col(j).segment(st.q_offset, n);
+          for (size_t a = 0; a < torque.size(); ++a)
+            if (torque[a] >= 0)
+              m.peak_torque[static_cast<Eigen::Index>(a)] =
+                  std::max(m.peak_torque[static_cast<Eigen::Index>(a)], std::abs(Y(torque[a], j)));
+          const bool interior = t > 0.05 * duration && t < 0.95 * duration;
+          if (normal >= 0 && (!force_end || t < 0.99 * duration)) {
+            const double fn = Y(normal, j);
+            m.min_normal_force = std::min(m.min_normal_force, fn);
+            if (tangential >= 0 && fn > 0.0)
+              m.max_friction_ratio = std::max(m.max_friction_ratio, std::abs(Y(tangential, j)) / fn);
+          }
+          // Toes not held on the ground must stay above it (away from the phase's ends).
+          for (int point : {stance, swing}) {
+            if (point < 0) continue;
+            if (std::find(held.begin(), held.end(), robot.points[static_cast<size_t>(point)].name) != held.end()) continue;
+            const double z = plant.point_position(point, q)[1];
+            if (interior) m.min_toe_clearance = std::min(m.min_toe_clearance, z);
+            if (point == swing) m.peak_swing_height = std::max(m.peak_swing_height, z);
+          }
+          for (const auto& limit : robot.limits) {
+            const double v = limit.coordinate.value(q);
+            m.max_workspace_excess = std::max({m.max_workspace_excess, limit.lower - v, v - limit.upper});
+          }
+        }
+      }
+    }
+    m.peak_torque_ratio = 0.0;
+    for (Eigen::Index a = 0; a < m.peak_torque.size(); ++a)
+      if (std::isfinite(m.torque_limit[a])) m.peak_torque_ratio = std::max(m.peak_torque_ratio, m.peak_torque[a] / m.torque_limit[a]);
+  }
+
+  auto add = [&](const std::string& name, bool passed, double value, const std::string& detail) {
+    report.checks.push_back({name, passed, value, detail});
+  };
+  add("simulates", m.simulated, m.simulated ? 1.0 : 0.0,
+      m.simulated ? "one step simulates through every phase" : "the step does not complete: " + m.failure);
+  if (m.simulated) {
+    add("periodic", m.periodicity_error <= criteria.periodicity, m.periodicity_error,
+        "max |x(T) - x(0)| = " + format(m.periodicity_error) + " (<= " + format(criteria.periodicity) + ")");
+    const double v_error = std::abs(m.speed - nlp.target_speed()) / nlp.target_speed();
+    add("speed", v_error <= criteria.speed_relative, m.speed,
+        "speed " + format(m.speed) + " m/s, target " + format(nlp.target_speed()) + " m/s (+-" +
+            format(100 * criteria.speed_relative) + " %)");
+    for (const auto& f : criteria.fractions) {
+      double fraction = 0.0;
+      for (size_t i = 0; i < m.domain_names.size(); ++i)
+        if (m.domain_names[i] == f.domain) fraction = m.domain_fractions[i];
+      add("fraction." + f.domain, fraction >= f.lower - 1e-9 && fraction <= f.upper + 1e-9, fraction,
+          f.domain + " is " + format(100 * fraction) + " % of the step (" + format(100 * f.lower) + "-" +
+              format(100 * f.upper) + " %)");
+    }
+    bool torque_ok = true;
+    std::string worst;
+    for (Eigen::Index a = 0; a < m.peak_torque.size(); ++a)
+      if (std::isfinite(m.torque_limit[a]) && m.peak_torque[a] > m.torque_limit[a] * (1.0 + criteria.torque_relative)) {
+        torque_ok = false;
+        worst += " " + m.actuator_names[static_cast<size_t>(a)] + " " + format(m.peak_torque[a]);
+      }
+    add("torque_limits", torque_ok, m.peak_torque_ratio,
+        "peak torque / limit = " + format(m.peak_torque_ratio) + (worst.empty() ? "" : ", over:" + worst));
+    if (std::isfinite(m.min_normal_force))
+      add("normal_force", m.min_normal_force > criteria.min_normal_force, m.min_normal_force,
+          "min normal force in stance " + format(m.min_normal_force) + " N (> " + format(criteria.min_normal_force) + ")");
+    if (std::isfinite(m.min_toe_clearance))
+      add("clearance", m.min_toe_clearance > criteria.clearance, m.min_toe_clearance,
+          "lowest toe off the ground " + format(m.min_toe_clearance) + " m, peak swing height " +
+              format(m.peak_swing_height) + " m");
+    add("workspace", m.max_workspace_excess <= criteria.workspace, m.max_workspace_excess,
+        "largest excess over a robot-file limit " + format(m.max_workspace_excess));
+  }
+  report.passed = true;
+  for (const auto& c : report.checks) report.passed = report.passed && c.passed;
+  return report;
+}
+
+opt::SolverOptions solver_options(const OptimisationDescription& description, const OptimiseOptions& options) {
+  const SolverSettings& s = description.solver;
+  opt::SolverOptions o;
+  o.max_iterations = options.max_iterations.value_or(s.max_iterations);
+  o.max_wall_time = options.max_time.value_or(s.max_time);
+  o.tolerance = s.tolerance;
+  o.constraint_tolerance = s.constraint_tolerance;
+  o.print_level = s.print_level;
+  o.derivative_test = options.derivative_test;
+  o.derivatives = options.derivatives.value_or(s.derivatives);
+  o.progress = options.progress;
+  o.stop_request = options.stop_request;
+  const std::string solver = options.solver.value_or(s.name);
+  // Pass-through options belong to the solver named in the file.
+  if (solver == s.name) o.solver_specific = s.options;
+  return o;
+}
+
+OptimiseResult optimise(const GaitNlp& nlp, opt::Solver& solver, const OptimiseOptions& options,
+                        const AcceptanceCriteria& criteria) {
+  OptimiseResult result;
+  const opt::SolverOptions o = solver_options(nlp.description(), options);
+  result.solve = solver.solve(nlp.problem(), o);
+  const opt::Solution& best = !result.solve.best_point.empty() ? result.solve.best_point : result.solve.final_point;
+  const Eigen::VectorXd w = best.empty() ? nlp.problem().initial_point() : best.x();
+  result.best = nlp.decode(w);
+  result.best_cost = best.empty() ? nlp.cost(w) : best.objective() / nlp.cost_weight();
+  result.acceptance = check_gait(nlp, result.best, criteria);
+  return result;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp& nlp, const GaitPoint& gait,
+                              const AcceptanceReport& acceptance, const opt::SolveResult* solve) {
+  const hzd::ClosedLoop& cl = nlp.closed_loop();
+  const hzd::HybridPlant& plant = cl.plant();
+  const auto& robot = plant.description();
+  const auto& layout = cl.parameter_layout();
+  const auto& st = cl.state_layout();
+  const auto& phases = nlp.phases();
+  const Scales& sc = nlp.scales();
+  const int n = plant.num_coordinates();
+  io::GaitTable t;
+
+  t.identity.robot_name = robot.name;
+  t.identity.robot_file_text = problem.robot_text;
+  t.identity.problem_name = std::filesystem::path(problem.file).stem().string();
+  t.identity.problem_file_text = problem.problem_text;
+  t.identity.created = io::utc_timestamp();
+
+  // Units: a coordinate whose scale came from the length scale is a length.
+  std::vector<std::string> unit(static_cast<size_t>(n), "rad");
+  for (int j = 0; j < n; ++j)
+    for (size_t i = 0; i < robot.linkage_coordinates.size(); ++i) {
+      const auto& lc = robot.linkage_coordinates[i];
+      const auto& body = robot.bodies[static_cast<size_t>(lc.body_index)];
+      const bool is_length = body.joint == robot::JointKind::prismatic || (body.joint == robot::JointKind::planar && lc.component < 2);
+      if (is_length && robot.transmission(static_cast<Eigen::Index>(i), j) != 0.0) unit[static_cast<size_t>(j)] = "m";
+    }
+  auto combination_unit = [&](const Eigen::VectorXd& c) {
+    for (int j = 0; j < n; ++j)
+      if (c[j] != 0.0 && unit[static_cast<size_t>(j)] == "m") return std::string("m");
+    return std::string("rad");
+  };
+  for (int j = 0; j < n; ++j) {
+    t.layout.coordinate_names.push_back(robot.coordinates[static_cast<size_t>(j)].name);
+    t.layout.coordinate_units.push_back(unit[static_cast<size_t>(j)]);
+  }
+  for (const auto& a : robot.actuators) {
+    t.layout.input_names.push_back(a.name);
+    t.layout.input_units.push_back("N*m");
+  }
+  const std::string toe = nlp.description().initial_guess.stance_toe;
+  t.layout.ground_force_names = {toe + ".x", toe + ".z"};
+  t.layout.ground_force_units = {"N", "N"};
+  const auto& stick = cl.description().stick_figure_points;
+  t.layout.stick_point_names = stick;
+  for (const auto& name : stick) {
+    // Link each point to the nearest stick point on its own body or an ancestor body.
+    const int p = robot.point_index(name);
+    int body = robot.points[static_cast<size_t>(p)].body_index;
+    std::string to;
+    for (int b = body; b >= 0 && to.empty(); b = robot.bodies[static_cast<size_t>(b)].parent_index)
+      for (const auto& other : stick) {
+        if (other == name) continue;
+        const auto& op = robot.points[static_cast<size_t>(robot.point_index(other))];
+        if (op.body_index == b && (b != body || op.position.norm() < robot.points[static_cast<size_t>(p)].position.norm())) {
+          to = other;
+          break;
+        }
+      }
+    if (to.empty()) continue;
+    const std::string group = name.find("_st") != std::string::npos ? "stance leg"
+                              : name.find("_sw") != std::string::npos ? "swing leg"
+                                                                      : "torso";
+    t.layout.stick_links.push_back({to, name, group});
+  }
+
+  // Domains, in the order the step visits them.
+  for (const Phase& ph : phases) {
+    if (!ph.first_of_domain) continue;
+    const std::string name = plant.domains()[static_cast<size_t>(ph.hybrid_domain)].name;
+    const auto& vs = cl.constraint_structure(ph.hybrid_domain);
+    const auto& dc = cl.domain_controller(ph.domain);
+    const auto vp = cl.constraint_parameters(ph.hybrid_domain, gait.parameters);
+    io::Domain d;
+    d.name = name;
+    d.phase.coefficients = vs.phase_gradient;
+    d.phase.offset = vs.phase_offset;
+    d.phase.unit = combination_unit(vs.phase_gradient);
+    d.theta_plus = vp.theta_plus;
+    d.theta_minus = vp.theta_minus;
+    for (int i = 0; i < vs.num_outputs(); ++i) {
+      d.output_names.push_back(dc.outputs[static_cast<size_t>(i)].name);
+      d.output_units.push_back(combination_unit(vs.output_matrix.row(i).transpose()));
+    }
+    d.alpha = vp.alpha;
+    if (dc.num_subphases() > 1 || !dc.virtual_compliance.empty()) {
+      double begin = d.theta_plus;
+      for (int j = 0; j < dc.num_subphases(); ++j) {
+        io::Subphase s;
+        s.name = dc.subphases[static_cast<size_t>(j)];
+        s.theta_begin = begin;
+        s.theta_end = j + 1 < dc.num_subphases()
+                          ? gait.parameters[layout.entry("switch." + name + "." + dc.subphases[static_cast<size_t>(j + 1)])]
+                          : d.theta_minus;
+        begin = s.theta_end;
+        const std::string block = dc.subphase_domain_name(j);
+        for (const auto& vc : dc.virtual_compliance) {
+          s.parameters.add("k_vc." + vc.input, gait.parameters[layout.entry("vc." + block + "." + vc.input + ".stiffness")],
+                           "N*m/rad");
+          s.parameters.add("q_bar." + vc.input, gait.parameters[layout.entry("vc." + block + "." + vc.input + ".rest")],
+                           combination_unit(vc.coordinate.coefficients));
+        }
+        d.subphases.push_back(std::move(s));
+      }
+    }
+    t.domains.push_back(std::move(d));
+  }
+
+  for (int i = 0; i < layout.size(); ++i) t.parameters.add("p." + layout.entry_name(i), gait.parameters[i], "");
+  for (size_t k = 0; k < phases.size(); ++k)
+    for (int j = 0; j < n; ++j) {
+      const std::string& c = robot.coordinates[static_cast<size_t>(j)].name;
+      t.parameters.add("start." + phases[k].name + ".q." + c, gait.starts[k][j], unit[static_cast<size_t>(j)]);
+      t.parameters.add("start." + phases[k].name + ".dq." + c, gait.starts[k][n + j], unit[static_cast<size_t>(j)] + "/s");
+    }
+  if (const auto* beta = layout.find_block("beta"))
+    for (int i = 0; i < beta->size; ++i) {
+      std::string name = layout.entry_name(beta->offset + i);
+      if (name.rfind("beta.", 0) == 0) name = name.substr(5);
+      t.event_parameters.add(name, gait.parameters[beta->offset + i], "");
+    }
+
+  const GaitMetrics& m = acceptance.metrics;
+  t.metrics.add("target_speed", nlp.target_speed(), "m/s");
+  if (m.simulated) {
+    t.metrics.add("speed", m.speed, "m/s");
+    t.metrics.add("step_length", m.step_length, "m");
+    t.metrics.add("step_time", m.step_time, "s");
+    t.metrics.add("stance_fraction", m.contact_fraction, "");
+    t.metrics.add("flight_fraction", 1.0 - m.contact_fraction, "");
+    for (size_t i = 0; i < m.domain_names.size(); ++i) t.metrics.add("fraction." + m.domain_names[i], m.domain_fractions[i], "");
+    t.metrics.add("cost", m.cost, to_string(nlp.description().cost.kind));
+    for (Eigen::Index a = 0; a < m.peak_torque.size(); ++a)
+      t.metrics.add("peak_torque." + m.actuator_names[static_cast<size_t>(a)], m.peak_torque[a], "N*m");
+    t.metrics.add("peak_torque_ratio", m.peak_torque_ratio, "");
+    if (std::isfinite(m.min_normal_force)) t.metrics.add("min_normal_force", m.min_normal_force, "N");
+    t.metrics.add("max_friction_ratio", m.max_friction_ratio, "");
+    if (std::isfinite(m.min_toe_clearance)) t.metrics.add("min_toe_clearance", m.min_toe_clearance, "m");
+    t.metrics.add("peak_swing_height", m.peak_swing_height, "m");
+    t.metrics.add("periodicity_error", m.periodicity_error, "");
+    t.metrics.add("max_path_integral", m.max_path_integral, "");
+    t.metrics.add("max_workspace_excess", m.max_workspace_excess, "");
+  }
+  t.metrics.add("accepted", acceptance.passed ? 1.0 : 0.0, "");
+
+  for (const auto& a : robot.actuators)
+    if (a.torque_limit) t.limits.add(a.name, -*a.torque_limit, *a.torque_limit, "N*m");
+  for (const auto& l : robot.limits) t.limits.add(l.name, l.lower, l.upper, combination_unit(l.coordinate.coefficients));
+
+  if (solve) {
+    io::SolverStats s;
+    s.name = solve->solver;
+    s.status = std::string(opt::to_string(solve->status)) + " (" + solve->solver_status + ")";
+    s.iterations = solve->iterations;
+    s.function_evaluations = solve->evaluations.objective;
+    s.gradient_evaluations = solve->evaluations.gradient;
+    s.wall_time = solve->wall_time;
+    const opt::Solution& best = !solve->best_point.empty() ? solve->best_point : solve->final_point;
+    s.objective = best.empty() ? std::nan("") : best.objective() / nlp.cost_weight();
+    s.constraint_violation = best.empty() ? std::nan("") : best.max_violation();
+    t.solver = s;
+  }
+
+  // Sampled trajectories, time since the start of the step.
+  double t0 = 0.0;
+  for (size_t k = 0; k < acceptance.phases.size(); ++k) {
+    const PhaseOutcome& out = acceptance.phases[k];
+    const Phase& ph = phases[k];
+    const std::string domain = plant.domains()[static_cast<size_t>(ph.hybrid_domain)].name;
+    io::TrajectorySegment seg;
+    seg.name = std::to_string(k) + "_" + ph.name;
+    seg.domain = domain;
+    std::vector<int> cols;
+    const auto& dc = cl.domain_controller(ph.domain);
+    Eigen::Index total = 0;
+    for (const auto& s : out.simulation.segments) total += s.size();
+    if (total == 0) continue;
+    seg.t.resize(total);
+    seg.q.resize(total, n);
+    seg.dq.resize(total, n);
+    seg.u.resize(total, static_cast<Eigen::Index>(robot.actuators.size()));
+    seg.ground_force = Eigen::MatrixXd::Zero(total, 2);
+    seg.y.resize(total, dc.num_outputs());
+    seg.stick_x.resize(total, static_cast<Eigen::Index>(stick.size()));
+    seg.stick_z.resize(total, static_cast<Eigen::Index>(stick.size()));
+    Eigen::Index row = 0;
+    for (const auto& s : out.simulation.segments) {
+      const auto& names = s.output_names;
+      const auto X = s.states();
+      const auto Y = s.outputs();
+      const int fx = channel(names, "lambda." + toe + ".x"), fz = channel(names, "lambda." + toe + ".z");
+      for (Eigen::Index j = 0; j < s.size(); ++j, ++row) {
+        seg.t[row] = t0 + s.time[static_cast<size_t>(j)];
+        seg.q.row(row) = X.col(j).segment(st.q_offset, n).transpose();
+        seg.dq.row(row) = X.col(j).segment(st.dq_offset, n).transpose();
+        for (size_t a = 0; a < robot.actuators.size(); ++a) {
+          const int c = channel(names, "u." + robot.actuators[a].name);
+          seg.u(row, static_cast<Eigen::Index>(a)) = c >= 0 ? Y(c, j) : 0.0;
+        }
+        if (fx >= 0) seg.ground_force(row, 0) = Y(fx, j);
+        if (fz >= 0) seg.ground_force(row, 1) = Y(fz, j);
+        for (int i = 0; i < dc.num_outputs(); ++i) {
+          const int c = channel(names, "y." + dc.outputs[static_cast<size_t>(i)].name);
+          seg.y(row, i) = c >= 0 ? Y(c, j) : 0.0;
+        }
+        for (size_t p = 0; p < stick.size(); ++p) {
+          const int cx = channel(names, "point." + stick[p] + ".x"), cz = channel(names, "point." + stick[p] + ".z");
+          seg.stick_x(row, static_cast<Eigen::Index>(p)) = cx >= 0 ? Y(cx, j) : 0.0;
+          seg.stick_z(row, static_cast<Eigen::Index>(p)) = cz >= 0 ? Y(cz, j) : 0.0;
+        }
+      }
+    }
+    t0 += out.duration;
+    t.trajectories.push_back(std::move(seg));
+  }
+  (void)sc;
+  return t;
+}
+
+}  // namespace gait::gaitopt

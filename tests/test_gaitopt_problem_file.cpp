@@ -1,0 +1,193 @@
+// The [optimisation] sections of problem files: every value read as written, and every mistake
+// rejected with a DataError that names the file, the line, the key path and the reason.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <regex>
+#include <sstream>
+#include <string>
+
+#include "gait/errors.hpp"
+#include "gait/gaitopt/description.hpp"
+#include "gait/gaitopt/initial_guess.hpp"
+#include "paths.hpp"
+
+namespace {
+
+using gait::gaitopt::load_optimisation_problem;
+
+// The shipped RABBIT controller (its [robot] path made absolute) with `optimisation` appended;
+// returns the path and the line number at which the appended text starts.
+std::string write_problem(const std::string& name, const std::string& optimisation, int* first_line = nullptr) {
+  std::ifstream in(gait::test::source_path("problems/rabbit_walking.toml"));
+  std::stringstream text;
+  std::string line;
+  int lines = 0;
+  bool in_optimisation = false;
+  while (std::getline(in, line)) {
+    // Keep the controller and gait sections only: the test writes its own optimisation sections.
+    if (line.rfind("[optimisation", 0) == 0) in_optimisation = true;
+    else if (!line.empty() && line[0] == '[' && line.rfind("[[optimisation", 0) != 0) in_optimisation = false;
+    if (in_optimisation) continue;
+    if (line.rfind("file = ", 0) == 0) line = "file = \"" + gait::test::source_path("data/robots/rabbit.toml") + "\"";
+    text << line << "\n";
+    ++lines;
+  }
+  if (first_line) *first_line = lines + 1;
+  const std::string path = gait::test::scratch_dir("gaitopt_problem_file_" + name) + "/problem.toml";
+  std::ofstream(path) << text.str() << optimisation;
+  return path;
+}
+
+std::string error_of(const std::string& path) {
+  try {
+    load_optimisation_problem(path);
+  } catch (const gait::DataError& e) {
+    return e.what();
+  }
+  return "(no DataError)";
+}
+
+TEST(OptimisationProblemFile, ReadsEveryValueAsWritten) {
+  const std::string path = write_problem("values", R"(
+[optimisation]
+speed = 0.65
+
+[optimisation.variables]
+hybrid_invariance = "constraint"
+fixed = ["alpha.single_support.q_knee_st.3"]
+bounds = [{ name = "alpha.single_support.q_hip_sw.4", lower = -1.0, upper = 0.5 }]
+
+[optimisation.cost]
+kind = "torque_squared"
+
+[optimisation.constraints]
+friction = false
+speed_tolerance = 0.01
+path_tolerance = 1e-7
+phase_end = 0.97
+
+[optimisation.scaling]
+length = 0.8
+time = 0.4
+force = 300.0
+
+[optimisation.solver]
+name = "nlopt-slsqp"
+tolerance = 1e-5
+max_iterations = 77
+max_time = 12.5
+derivatives = "central_difference"
+options = { xtol_rel = 1e-6 }
+
+[optimisation.simulation]
+rel_tol = 1e-7
+
+[optimisation.initial_guess]
+method = "walking"
+leg_length = 0.78
+step_length = 0.3
+swing_height = 0.06
+posture = { q_Tor = 0.1 }
+)");
+  const auto problem = load_optimisation_problem(path);
+  const auto& d = problem.description;
+  EXPECT_DOUBLE_EQ(d.speed, 0.65);
+  EXPECT_EQ(d.variables.hybrid_invariance, gait::gaitopt::InvarianceMode::constraint);
+  ASSERT_EQ(d.variables.fixed.size(), 1u);
+  EXPECT_EQ(problem.closed_loop->parameter_layout().entry_name(d.variables.fixed_indices[0]),
+            "alpha.single_support.q_knee_st.3");
+  ASSERT_EQ(d.variables.bounds.size(), 1u);
+  EXPECT_DOUBLE_EQ(d.variables.bounds[0].lower, -1.0);
+  EXPECT_DOUBLE_EQ(d.variables.bounds[0].upper, 0.5);
+  EXPECT_EQ(d.cost.kind, gait::gaitopt::CostKind::torque_squared);
+  EXPECT_FALSE(d.constraints.friction);
+  EXPECT_TRUE(d.constraints.torque_limits);
+  EXPECT_DOUBLE_EQ(d.constraints.speed_tolerance, 0.01);
+  EXPECT_DOUBLE_EQ(d.constraints.path_tolerance, 1e-7);
+  EXPECT_DOUBLE_EQ(d.constraints.phase_end, 0.97);
+  EXPECT_DOUBLE_EQ(d.scaling.length, 0.8);
+  ASSERT_TRUE(d.scaling.force.has_value());
+  EXPECT_DOUBLE_EQ(*d.scaling.force, 300.0);
+  EXPECT_FALSE(d.scaling.torque.has_value());
+  EXPECT_EQ(d.solver.name, "nlopt-slsqp");
+  EXPECT_EQ(d.solver.max_iterations, 77);
+  EXPECT_DOUBLE_EQ(d.solver.max_time, 12.5);
+  EXPECT_EQ(d.solver.derivatives, gait::opt::DerivativeMode::central_difference);
+  ASSERT_EQ(d.solver.options.count("xtol_rel"), 1u);
+  EXPECT_DOUBLE_EQ(std::get<double>(d.solver.options.at("xtol_rel")), 1e-6);
+  EXPECT_DOUBLE_EQ(d.simulation.rel_tol, 1e-7);
+  EXPECT_EQ(d.initial_guess.method, gait::gaitopt::GuessMethod::walking);
+  EXPECT_DOUBLE_EQ(d.initial_guess.step_length, 0.3);
+  ASSERT_EQ(d.initial_guess.posture.size(), 1u);
+  EXPECT_EQ(d.initial_guess.posture[0].first, "q_Tor");
+}
+
+TEST(OptimisationProblemFile, DefaultsWhenOnlyTheSpeedIsGiven) {
+  const auto problem = load_optimisation_problem(write_problem("defaults", "[optimisation]\nspeed = 0.5\n"));
+  const auto& d = problem.description;
+  EXPECT_EQ(d.cost.kind, gait::gaitopt::CostKind::energy_per_distance);
+  EXPECT_EQ(d.variables.hybrid_invariance, gait::gaitopt::InvarianceMode::exact);
+  EXPECT_EQ(d.solver.name, "ipopt");
+  EXPECT_EQ(d.initial_guess.method, gait::gaitopt::GuessMethod::gait);
+  EXPECT_TRUE(problem.gait.has_value());
+}
+
+TEST(OptimisationProblemFile, MisspeltKeyNamesFileLineAndKey) {
+  int first = 0;
+  const std::string path = write_problem("bad_key", "[optimisation]\nspeed = 0.5\n\n[optimisation.constraints]\ntorque_limit = true\n", &first);
+  const std::string what = error_of(path);
+  // The misspelt key is on the 5th appended line.
+  EXPECT_NE(what.find(path + ":" + std::to_string(first + 4) + ": optimisation.constraints.torque_limit: unknown key"),
+            std::string::npos)
+      << what;
+  EXPECT_NE(what.find("torque_limits"), std::string::npos) << "the message lists the allowed keys: " << what;
+}
+
+struct BadCase {
+  const char* name;
+  const char* section;
+  const char* key_path;
+  const char* reason;
+};
+
+class OptimisationProblemFileErrors : public ::testing::TestWithParam<BadCase> {};
+
+TEST_P(OptimisationProblemFileErrors, NamesKeyAndReason) {
+  const BadCase& c = GetParam();
+  const std::string path = write_problem(c.name, c.section);
+  const std::string what = error_of(path);
+  EXPECT_TRUE(std::regex_search(what, std::regex(std::string("problem\\.toml:[0-9]+: ") + c.key_path)))
+      << "message: " << what;
+  EXPECT_NE(what.find(c.reason), std::string::npos) << "message: " << what;
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Cases, OptimisationProblemFileErrors,
+    ::testing::Values(
+        BadCase{"speed_zero", "[optimisation]\nspeed = 0.0\n", "optimisation\\.speed", "must be > 0"},
+        BadCase{"speed_text", "[optimisation]\nspeed = \"fast\"\n", "optimisation\\.speed", "expected a number"},
+        BadCase{"cost_kind", "[optimisation]\nspeed = 1.0\n[optimisation.cost]\nkind = \"fuel\"\n",
+                "optimisation\\.cost\\.kind", "unknown cost 'fuel'"},
+        BadCase{"fixed_name", "[optimisation]\nspeed = 1.0\n[optimisation.variables]\nfixed = [\"alpha.flight.q_Tor.2\"]\n",
+                "optimisation\\.variables\\.fixed", "is not a gait parameter"},
+        BadCase{"fraction_domain",
+                "[optimisation]\nspeed = 1.0\n[optimisation.constraints]\ndomain_fractions = { flight = [0.2, 0.4] }\n",
+                "optimisation\\.constraints\\.domain_fractions\\.flight", "unknown hybrid-model domain"},
+        BadCase{"fraction_order",
+                "[optimisation]\nspeed = 1.0\n[optimisation.constraints]\ndomain_fractions = { single_support = [0.6, 0.4] }\n",
+                "optimisation\\.constraints\\.domain_fractions\\.single_support", "lower must not exceed upper"},
+        BadCase{"solver_name", "[optimisation]\nspeed = 1.0\n[optimisation.solver]\nname = \"snopt\"\n",
+                "optimisation\\.solver\\.name", "unknown solver 'snopt'"},
+        BadCase{"guess_missing",
+                "[optimisation]\nspeed = 1.0\n[optimisation.initial_guess]\nmethod = \"slip\"\nleg_length = 0.8\n",
+                "optimisation\\.initial_guess", "needs 'leg_stiffness'"},
+        BadCase{"posture_coordinate",
+                "[optimisation]\nspeed = 1.0\n[optimisation.initial_guess]\nposture = { q_elbow = 0.0 }\n",
+                "optimisation\\.initial_guess\\.posture", "'q_elbow' is not a generalised coordinate"},
+        BadCase{"phase_end", "[optimisation]\nspeed = 1.0\n[optimisation.constraints]\nphase_end = 1.5\n",
+                "optimisation\\.constraints\\.phase_end", "must lie in (0.5, 1]"},
+        BadCase{"missing_section", "", "\\(top level\\)", "no [optimisation] section"}),
+    [](const ::testing::TestParamInfo<BadCase>& info) { return std::string(info.param.name); });
+
+}  // namespace
