@@ -7,6 +7,9 @@ void register_model(CLI::App& app, Commands& commands);
 void register_export(CLI::App& app, Commands& commands);
 void register_plot(CLI::App& app, Commands& commands);
 void register_merge(CLI::App& app, Commands& commands);
+void register_stability(CLI::App& app, Commands& commands);
+void register_lqr(CLI::App& app, Commands& commands);
+void register_validate(CLI::App& app, Commands& commands);
 void register_all(CLI::App& app, Commands& commands) {
   (void)app;
   (void)commands;
@@ -14,6 +17,9 @@ void register_all(CLI::App& app, Commands& commands) {
   register_export(app, commands);
   register_plot(app, commands);
   register_merge(app, commands);
+  register_stability(app, commands);
+  register_lqr(app, commands);
+  register_validate(app, commands);
 }
 
 }  // namespace gait::cli

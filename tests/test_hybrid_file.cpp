@@ -61,6 +61,8 @@ struct BadHybrid {
   std::string reason;    ///< words of the reason
 };
 
+void PrintTo(const BadHybrid& bad, std::ostream* out) { *out << bad.name; }
+
 class BadHybridFile : public ::testing::TestWithParam<BadHybrid> {};
 
 TEST_P(BadHybridFile, IsRejectedNamingFileKeyLineAndReason) {

@@ -142,6 +142,8 @@ struct BadFile {
   int occurrence = 1;      ///< ...at this occurrence
 };
 
+void PrintTo(const BadFile& bad, std::ostream* out) { *out << bad.fixture; }
+
 class BadRobotFile : public ::testing::TestWithParam<BadFile> {};
 
 TEST_P(BadRobotFile, IsRejectedNamingFileKeyLineAndReason) {

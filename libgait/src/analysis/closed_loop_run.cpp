@@ -362,7 +362,8 @@ RunResult ClosedLoopRunner::run(const Perturbation& perturbation) {
       if (c < 0) throw ConfigError("speed perturbation: unknown coordinate '" + perturbation.coordinate + "'");
       const double v = x[I.n + c];
       if (std::abs(v) < 1e-9) throw ConfigError("speed perturbation: '" + perturbation.coordinate + "' does not move");
-      x.segment(I.n, I.n) *= 1.0 + perturbation.delta / v;
+      const double change = perturbation.relative != 0.0 ? perturbation.relative * v : perturbation.delta;
+      x.segment(I.n, I.n) *= 1.0 + change / v;
       break;
     }
     case Perturbation::Kind::push:

@@ -154,7 +154,8 @@ void read_cost(TableReader& t, CostSettings& c) {
 
 void read_constraints(TableReader& t, const hzd::ClosedLoop& cl, ConstraintSettings& c) {
   hzd::check_keys(t, {"torque_limits", "workspace", "normal_force", "friction", "clearance", "phase_monotone", "speed",
-                      "speed_tolerance", "domain_fractions", "path_tolerance", "phase_end"});
+                      "speed_tolerance", "domain_fractions", "path_tolerance", "phase_end",
+                      "contact_start_force"});
   c.torque_limits = t.optional_boolean("torque_limits").value_or(true);
   c.workspace = t.optional_boolean("workspace").value_or(true);
   c.normal_force = t.optional_boolean("normal_force").value_or(true);
@@ -166,6 +167,8 @@ void read_constraints(TableReader& t, const hzd::ClosedLoop& cl, ConstraintSetti
   if (!(c.speed_tolerance >= 0.0)) t.fail("speed_tolerance", "must be >= 0");
   c.path_tolerance = positive(t, "path_tolerance", 1e-8);
   c.phase_end = t.optional_number("phase_end").value_or(0.98);
+  c.contact_start_force = t.optional_number("contact_start_force").value_or(0.0);
+  if (!(c.contact_start_force >= 0.0 && c.contact_start_force < 1.0)) t.fail("contact_start_force", "must lie in [0, 1) (a fraction of the body weight)");
   if (!(c.phase_end > 0.5 && c.phase_end <= 1.0)) t.fail("phase_end", "must lie in (0.5, 1]");
   if (const toml::node* node = t.get("domain_fractions")) {
     const toml::table* table = node->as_table();
@@ -242,10 +245,21 @@ void read_solver(TableReader& t, SolverSettings& s) {
 }
 
 void read_simulation(TableReader& t, SimulationSettings& s) {
-  hzd::check_keys(t, {"rel_tol", "abs_tol", "max_phase_time"});
+  hzd::check_keys(t, {"rel_tol", "abs_tol", "max_phase_time", "model_jacobians", "difference_step",
+                      "sensitivity_error_control"});
   s.rel_tol = positive(t, "rel_tol", 1e-8);
   s.abs_tol = positive(t, "abs_tol", 1e-9);
   s.max_phase_time = positive(t, "max_phase_time", 3.0);
+  const std::string jacobians = t.optional_string("model_jacobians").value_or("central_difference");
+  if (jacobians == "automatic")
+    s.model_jacobians = ModelJacobians::automatic;
+  else if (jacobians == "central_difference")
+    s.model_jacobians = ModelJacobians::central_difference;
+  else
+    t.fail("model_jacobians", "expected \"automatic\" or \"central_difference\", got \"" + jacobians + "\"");
+  s.difference_step = positive(t, "difference_step", 6e-6);
+  s.sensitivity_error_control = t.optional_boolean("sensitivity_error_control").value_or(false);
+  if (s.difference_step > 1e-2) t.fail("difference_step", "must be <= 1e-2 (a relative step)");
 }
 
 void read_guess(TableReader& t, const hzd::ClosedLoop& cl, GuessSettings& g) {

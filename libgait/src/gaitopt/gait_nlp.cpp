@@ -8,6 +8,7 @@
 #include <set>
 #include <sstream>
 
+#include "difference_model.hpp"
 #include "gait/errors.hpp"
 #include "gait/opt/evaluator.hpp"
 
@@ -135,6 +136,13 @@ struct Core {
 
   std::vector<std::string> path_row_names, workspace_row_names;
 
+  // The system the sensitivity runs integrate: the closed loop itself, or the closed loop with
+  // difference-quotient model Jacobians.
+  std::unique_ptr<detail::DifferenceModel> difference_model;
+  const sim::HybridSystem& sensitivity_system() const {
+    return difference_model ? static_cast<const sim::HybridSystem&>(*difference_model) : *cl;
+  }
+
   mutable std::unique_ptr<sim::Simulator> values_simulator, sensitivity_simulator;
   mutable Evaluation cache;
 
@@ -148,6 +156,7 @@ struct Core {
     // flow); fail fast instead of grinding.
     o.max_num_steps = 20000;
     o.sensitivities = sensitivities;
+    o.sensitivity_error_control = description.simulation.sensitivity_error_control;
     o.record_trajectory = false;
     o.record_events = false;
     return o;
@@ -225,7 +234,8 @@ struct Core {
       return e;
     }
     auto& simulator = jacobians ? sensitivity_simulator : values_simulator;
-    if (!simulator) simulator = std::make_unique<sim::Simulator>(*cl, simulation_options(jacobians));
+    if (!simulator)
+      simulator = std::make_unique<sim::Simulator>(jacobians ? sensitivity_system() : *cl, simulation_options(jacobians));
     e.ok = true;
     const auto& layout = cl->state_layout();
     for (size_t k = 0; k < phases.size(); ++k) {
@@ -256,7 +266,7 @@ struct Core {
       r.d_duration.segment(off, n) += J.dtf_dx0.segment(layout.q_offset, n);
       r.d_duration.segment(off + n, n) += J.dtf_dx0.segment(layout.dq_offset, n);
       Eigen::MatrixXd Rx = Eigen::MatrixXd::Zero(N, N), Rp = Eigen::MatrixXd::Zero(N, np);
-      cl->reset_jacobians(ph.domain, ph.end_guard, r.x_minus, e.p, Rx, Rp);
+      sensitivity_system().reset_jacobians(ph.domain, ph.end_guard, r.x_minus, e.p, Rx, Rp);
       r.d_plus = Rx * r.d_minus + Rp * e.dp;
     }
     return e;
@@ -469,6 +479,8 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
   for (const auto& s : initial.starts)
     if (s.size() != 2 * n) throw ConfigError("gait optimisation: a phase start state is not (q, q̇) of size 2n");
   C.base_p = initial.parameters;
+  if (C.description.simulation.model_jacobians == ModelJacobians::central_difference)
+    C.difference_model = std::make_unique<detail::DifferenceModel>(cl, C.description.simulation.difference_step);
   C.scales = make_scales(cl, desc.scaling);
   const Scales& sc = C.scales;
   const auto& layout = cl.parameter_layout();
@@ -776,16 +788,88 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
                    });
   }
 
+  // Normal force at the start of every contact domain (differences of the closed loop's
+  // evaluation; the start state and p enter it directly).
+  if (desc.constraints.normal_force) {
+    struct ContactRow {
+      int phase, lambda;
+    };
+    std::vector<ContactRow> rows;
+    for (int k = 0; k < K; ++k) {
+      const Phase& ph = C.phases[static_cast<size_t>(k)];
+      if (!ph.first_of_domain) continue;
+      const auto& cons = cl.plant().domains()[static_cast<size_t>(ph.hybrid_domain)].constraints;
+      for (size_t i = 0; i < cons.size(); ++i)
+        if (cons[i].kind == hzd::PlantConstraint::Kind::point && cons[i].axis == 1) rows.push_back({k, static_cast<int>(i)});
+    }
+    if (!rows.empty()) {
+      std::vector<std::string> deps;
+      for (const auto& r : rows)
+        for (const auto& d : C.phase_dependencies(r.phase))
+          if (std::find(deps.begin(), deps.end(), d) == deps.end()) deps.push_back(d);
+      const double step = desc.simulation.difference_step;
+      add_constraint("contact_start", Eigen::VectorXd::Constant(static_cast<Eigen::Index>(rows.size()),
+                                                                desc.constraints.contact_start_force * sc.weight),
+                     Eigen::VectorXd::Constant(static_cast<Eigen::Index>(rows.size()), opt::infinity),
+                     Eigen::VectorXd::Constant(static_cast<Eigen::Index>(rows.size()), sc.force), deps,
+                     [rows, step](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+                       const int n = c.n;
+                       for (size_t r = 0; r < rows.size(); ++r) {
+                         const Phase& ph = c.phases[static_cast<size_t>(rows[r].phase)];
+                         const Eigen::VectorXd z = c.start(e.w, rows[r].phase);
+                         auto force = [&](const Eigen::VectorXd& zz, const Eigen::VectorXd& pp) {
+                           const Eigen::VectorXd x = c.cl->make_state(ph.domain, zz.head(n), zz.tail(n), pp);
+                           return c.cl->evaluate(ph.domain, x, pp).lambda[rows[r].lambda];
+                         };
+                         g[static_cast<Eigen::Index>(r)] = force(z, e.p);
+                         if (!J) continue;
+                         Eigen::RowVectorXd row = Eigen::RowVectorXd::Zero(c.nw);
+                         Eigen::VectorXd zs = z;
+                         const int off = c.start_offset[static_cast<size_t>(rows[r].phase)];
+                         for (int j = 0; j < 2 * n; ++j) {
+                           const double h = step * std::max(1.0, std::abs(z[j]));
+                           zs[j] = z[j] + h;
+                           const double fp = force(zs, e.p);
+                           zs[j] = z[j] - h;
+                           const double fm = force(zs, e.p);
+                           zs[j] = z[j];
+                           row[off + j] += (fp - fm) / (2 * h);
+                         }
+                         Eigen::VectorXd ps = e.p;
+                         for (int j : c.cl->active_parameters(ph.domain)) {
+                           const double h = step * std::max(1.0, std::abs(e.p[j]));
+                           ps[j] = e.p[j] + h;
+                           const double fp = force(z, ps);
+                           ps[j] = e.p[j] - h;
+                           const double fm = force(z, ps);
+                           ps[j] = e.p[j];
+                           row += (fp - fm) / (2 * h) * e.dp.row(j);
+                         }
+                         J->row(static_cast<Eigen::Index>(r)) = row;
+                       }
+                     });
+    }
+  }
+
   if (desc.constraints.speed) {
+    // |ℓ/T − v| ≤ tol as (v − tol) T ≤ ℓ ≤ (v + tol) T: no division, so an iterate whose step
+    // length passes through zero stays well defined.
     const double tol = desc.constraints.speed_tolerance;
-    add_constraint("speed", Eigen::VectorXd::Constant(1, target_speed - tol), Eigen::VectorXd::Constant(1, target_speed + tol),
-                   Eigen::VectorXd::Constant(1, target_speed), C.all_dependencies(),
-                   [](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+    const int rows = tol > 0.0 ? 2 : 1;
+    const double scale = target_speed * sc.time;
+    Eigen::VectorXd lo = Eigen::VectorXd::Zero(rows), hi = tol > 0.0 ? Eigen::VectorXd::Constant(rows, opt::infinity).eval()
+                                                                        : Eigen::VectorXd::Zero(rows).eval();
+    add_constraint("speed", lo, hi, Eigen::VectorXd::Constant(rows, scale), C.all_dependencies(),
+                   [target_speed, tol](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
                      double L, T;
                      Eigen::RowVectorXd dL, dT;
                      c.step(e, L, T, J ? &dL : nullptr, J ? &dT : nullptr);
-                     g[0] = L / T;
-                     if (J) J->row(0) = dL / T - L / (T * T) * dT;
+                     g[0] = L - (target_speed - tol) * T;
+                     if (J) J->row(0) = dL - (target_speed - tol) * dT;
+                     if (tol > 0.0) {
+                       g[1] = (target_speed + tol) * T - L;
+                       if (J) J->row(1) = (target_speed + tol) * dT - dL;
+                     }
                    });
   }
 
@@ -864,9 +948,10 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
     if (!(reference > 0.0) || !std::isfinite(reference)) reference = 1.0;
     impl_->cost_weight = 1.0 / reference;
     const double weight = sc.weight;
+    const bool speed_constrained = desc.constraints.speed;
     problem.add_cost_term(std::make_shared<GaitCost>(
         to_string(kind), impl_->cost_weight, C.all_dependencies(), cc,
-        [kind, kappa, weight, inverse_limit2](const Core& c, const Evaluation& e, Eigen::RowVectorXd* d) {
+        [kind, kappa, weight, inverse_limit2, speed_constrained](const Core& c, const Evaluation& e, Eigen::RowVectorXd* d) {
           const auto& st = c.cl->state_layout();
           double effort = 0.0;
           Eigen::RowVectorXd d_effort = Eigen::RowVectorXd::Zero(c.nw);
@@ -885,9 +970,15 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
             if (d) *d = d_effort;
             return effort;
           }
+          // ℓ = v T on the feasible set; with the speed constrained, v T replaces ℓ so that the
+          // cost stays finite where an iterate's step length passes through zero.
           double L, T;
-          Eigen::RowVectorXd dL;
-          c.step(e, L, T, d ? &dL : nullptr, nullptr);
+          Eigen::RowVectorXd dL, dT;
+          c.step(e, L, T, d ? &dL : nullptr, d ? &dT : nullptr);
+          if (speed_constrained) {
+            L = c.speed * T;
+            if (d) dL = c.speed * dT;
+          }
           const double factor = kind == CostKind::cost_of_transport ? kappa / weight : 1.0;
           if (d) *d = factor * (d_effort / L - effort / (L * L) * dL);
           return factor * effort / L;

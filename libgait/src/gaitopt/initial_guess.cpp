@@ -236,8 +236,9 @@ ReferenceMotion slip_motion(const OptimisationProblem& problem, const std::vecto
     const double sigma = std::clamp(t / T, 0.0, 1.0);
     const double blend = smoothstep(sigma);
     r.swing_toe = swing_start + blend * (swing_end - swing_start);
-    r.swing_toe[1] = swing_start[1] * (1.0 - blend) + 16.0 * height * sigma * sigma * (1 - sigma) * (1 - sigma);
-    (void)theta;
+    // Linear descent plus a parabolic bump: the toe leaves and meets the ground with a vertical
+    // velocity, so that the touchdown guard is crossed transversally.
+    r.swing_toe[1] = swing_start[1] * (1.0 - sigma) + 4.0 * height * sigma * (1 - sigma);
     return r;
   };
   std::ostringstream note;
@@ -305,7 +306,8 @@ ReferenceMotion walking_motion(const OptimisationProblem& problem, const std::ve
     r.hip = {-r0 * std::sin(a), r0 * std::cos(a)};
     r.stance_toe = {0.0, 0.0};
     const double sigma = tc / T;
-    r.swing_toe = {-L + 2.0 * L * smoothstep(sigma), 16.0 * height * sigma * sigma * (1 - sigma) * (1 - sigma)};
+    // A parabolic arc: the toe lifts off and lands with a vertical velocity (transversal guard).
+    r.swing_toe = {-L + 2.0 * L * smoothstep(sigma), 4.0 * height * sigma * (1 - sigma)};
     return r;
   };
   std::ostringstream note;
@@ -619,8 +621,11 @@ GaitPoint initial_gait(const OptimisationProblem& problem, double target_speed, 
         const double sn = static_cast<double>(j) / (samples - 1);
         const double so = sn * (tm_new - tp) / (tm - tp);
         s_new.push_back(sn);
-        // The closed loop continues the curve along its end tangent beyond s = 1.
-        values.row(j) = (so <= 1.0 ? old_curve.value(so) : Eigen::VectorXd(old_curve.value(1.0) + (so - 1.0) * old_curve.d_ds(1.0)))
+        // Beyond s = 1 the closed loop continues the curve by its second-order Taylor expansion.
+        const double ds = so - 1.0;
+        values.row(j) = (so <= 1.0 ? old_curve.value(so)
+                                   : Eigen::VectorXd(old_curve.value(1.0) + ds * old_curve.d_ds(1.0) +
+                                                     0.5 * ds * ds * old_curve.d2_ds2(1.0)))
                             .transpose();
       }
       const Eigen::MatrixXd fitted = fit_bezier(s_new, values, M);

@@ -48,8 +48,9 @@ Robot::Robot(RobotDescription description) : description_(std::move(description)
       if (body.joint == JointKind::planar) {
         // A planar joint is, by definition, x and z translations in the parent (joint) frame
         // followed by pitch about +y. Built as that chain through two massless bodies, it relies
-        // only on the engine's revolute and prismatic joints (the engine's planar joint gave a
-        // wrong velocity product when this was written; see docs/robot-files.md).
+        // only on the engine's revolute and prismatic joints, which also run with AutoDiff scalars
+        // mixing empty and sized derivative vectors; the engine's planar joint did not (see
+        // docs/robot-files.md).
         const spatial::Inertia massless;
         parent = linkage_.add_body(parent, dynamics::JointType::prismatic, Eigen::Vector3d::UnitX(), placement,
                                    massless, body.name + "__x");

@@ -26,7 +26,8 @@ struct Perturbation {
   enum class Kind {
     none,
     coordinate,  ///< local coordinate `coordinate` ("q.q_Tor", "dq.q_LA_st") + delta at the start
-    speed,       ///< every rate scaled so that the rate of `coordinate` (e.g. "p_h") changes by delta
+    speed,       ///< every rate scaled so that the rate of `coordinate` (e.g. "p_h") changes by
+                 ///< delta, or by relative × its value when relative ≠ 0
     impact,      ///< at the first touchdown: `coordinate` (coordinate or defined, e.g. "q_LS_sw")
                  ///< + delta by moving coordinate `move`, then the robot lowered onto the ground
     push,        ///< at the start: impulse (x, z in N·s) at point `point`, through the constrained
@@ -37,6 +38,7 @@ struct Perturbation {
   std::string move;
   std::string point;
   double delta = 0.0;
+  double relative = 0.0;
   Eigen::Vector2d impulse = Eigen::Vector2d::Zero();
 };
 

@@ -78,6 +78,9 @@ struct ConstraintSettings {
   bool clearance = true;       ///< ∫ max(0, c(s) − z_toe)² dt ≤ path_tolerance
   bool phase_monotone = true;  ///< ∫ max(0, ṡ_min − ṡ)² dt ≤ path_tolerance
   bool speed = true;           ///< step length / step time = target speed
+  /// Normal ground force right after each contact begins ≥ this fraction of the body weight
+  /// (the integral above cannot see a negative force that lasts an instant).
+  double contact_start_force = 0.0;
   double speed_tolerance = 0.0;  ///< m/s: |v − v_target| ≤ speed_tolerance
   std::vector<DomainFraction> domain_fractions;
   /// Normalised phase s at which each domain's last phase ends (its guard fires). Below 1 so that
@@ -109,10 +112,25 @@ struct SolverSettings {
   std::map<std::string, opt::OptionValue> options;  ///< passed to the solver by name
 };
 
+/// Where the closed loop's flow, guard and reset Jacobians inside the sensitivity integration
+/// come from (the sensitivities themselves are always integrated by CVODES with the saltation
+/// jumps at the events).
+enum class ModelJacobians {
+  automatic,           ///< ClosedLoop::flow_jacobians / guard_gradients / reset_jacobians (AutoDiff)
+  central_difference,  ///< central differences of ClosedLoop::flow / guards / reset (default)
+};
+
 struct SimulationSettings {
   double rel_tol = 1e-8;
   double abs_tol = 1e-9;
   double max_phase_time = 3.0;  ///< s: a phase that has not ended by then fails the evaluation
+  ModelJacobians model_jacobians = ModelJacobians::central_difference;
+  double difference_step = 6e-6;  ///< relative step of the central differences (≈ ∛ε)
+  /// Include the sensitivities in CVODES's local error test. Off by default: the sensitivities
+  /// then share the states' steps (about half the steps), and the derivative tests show them
+  /// accurate to the finite-difference noise; with difference-quotient model Jacobians, on, the
+  /// quotients' round-off makes tight tolerances unreachable.
+  bool sensitivity_error_control = false;
 };
 
 /// The cold-start heuristic (gait/gaitopt/initial_guess.hpp).

@@ -1,0 +1,100 @@
+// Gait design by optimisation: cold-start solve time of MABEL running and RABBIT walking with exact
+// derivatives (simulation sensitivities) and with forward finite differences, same solver, same
+// start, in one run; plus the cost of one NLP evaluation (values only, and values + Jacobian).
+//
+//   cmake --build build --target bench_gaitopt -j2 && build/bin/bench_gaitopt
+//
+// Counters: iterations, model points (distinct NLP points simulated, finite-difference steps
+// included), seconds per point, final cost, largest violation, converged (1/0).
+#include <benchmark/benchmark.h>
+
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "gait/gaitopt/gait_nlp.hpp"
+#include "gait/gaitopt/initial_guess.hpp"
+#include "gait/gaitopt/optimise.hpp"
+#include "gait/opt/evaluator.hpp"
+#include "gait/solvers/factory.hpp"
+#include "paths.hpp"
+
+namespace {
+
+using namespace gait;
+
+struct Setup {
+  gaitopt::OptimisationProblem problem;
+  gaitopt::GaitPoint start;
+  std::unique_ptr<gaitopt::GaitNlp> nlp;
+};
+
+Setup make(const std::string& problem_file) {
+  Setup s{gaitopt::load_optimisation_problem(test::source_path("problems/" + problem_file)), {}, nullptr};
+  s.start = gaitopt::initial_gait(s.problem, s.problem.description.speed);
+  s.nlp = std::make_unique<gaitopt::GaitNlp>(s.problem.closed_loop, s.problem.description, s.problem.description.speed,
+                                             s.start);
+  return s;
+}
+
+void solve(benchmark::State& state, const char* problem_file, opt::DerivativeMode mode) {
+  const Setup s = make(problem_file);
+  auto solver = solvers::make_solver(s.problem.description.solver.name);
+  gaitopt::OptimiseOptions options;
+  options.derivatives = mode;
+  options.max_time = 1800.0;
+  opt::SolveResult last;
+  for (auto _ : state) {
+    last = solver->solve(s.nlp->problem(), gaitopt::solver_options(s.problem.description, options));
+    benchmark::DoNotOptimize(last.status);
+  }
+  const opt::Solution& best = !last.best_point.empty() ? last.best_point : last.final_point;
+  state.counters["iterations"] = last.iterations;
+  state.counters["points"] = last.evaluations.points;
+  state.counters["s_per_point"] = last.evaluations.points > 0 ? last.wall_time / last.evaluations.points : 0.0;
+  state.counters["jacobians"] = last.evaluations.jacobian;
+  state.counters["cost"] = best.empty() ? -1.0 : best.objective() / s.nlp->cost_weight();
+  state.counters["violation"] = best.empty() ? -1.0 : best.max_violation();
+  state.counters["converged"] = last.succeeded() ? 1.0 : 0.0;
+  state.SetLabel(std::string(opt::to_string(last.status)) + " (" + last.solver_status + ")");
+}
+
+void evaluation(benchmark::State& state, const char* problem_file, bool jacobian) {
+  const Setup s = make(problem_file);
+  const opt::Problem& P = s.nlp->problem();
+  Eigen::VectorXd w = P.initial_point();
+  int k = 0;
+  for (auto _ : state) {
+    // A fresh point each time, so that no cache helps.
+    w[0] += (k++ % 2 == 0 ? 1e-9 : -1e-9);
+    opt::Evaluator e(P);
+    benchmark::DoNotOptimize(e.constraints(w));
+    if (jacobian) benchmark::DoNotOptimize(e.jacobian_values(w));
+  }
+}
+
+void BM_MabelRunning_Exact(benchmark::State& state) { solve(state, "mabel_running.toml", opt::DerivativeMode::exact); }
+void BM_MabelRunning_FiniteDifference(benchmark::State& state) {
+  solve(state, "mabel_running.toml", opt::DerivativeMode::forward_difference);
+}
+void BM_RabbitWalking_Exact(benchmark::State& state) { solve(state, "rabbit_walking.toml", opt::DerivativeMode::exact); }
+void BM_RabbitWalking_FiniteDifference(benchmark::State& state) {
+  solve(state, "rabbit_walking.toml", opt::DerivativeMode::forward_difference);
+}
+void BM_MabelEvaluation_Values(benchmark::State& state) { evaluation(state, "mabel_running.toml", false); }
+void BM_MabelEvaluation_Jacobian(benchmark::State& state) { evaluation(state, "mabel_running.toml", true); }
+void BM_RabbitEvaluation_Values(benchmark::State& state) { evaluation(state, "rabbit_walking.toml", false); }
+void BM_RabbitEvaluation_Jacobian(benchmark::State& state) { evaluation(state, "rabbit_walking.toml", true); }
+
+BENCHMARK(BM_RabbitEvaluation_Values)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RabbitEvaluation_Jacobian)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MabelEvaluation_Values)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MabelEvaluation_Jacobian)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RabbitWalking_Exact)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_RabbitWalking_FiniteDifference)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_MabelRunning_Exact)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_MabelRunning_FiniteDifference)->Unit(benchmark::kSecond)->Iterations(1);
+
+}  // namespace
+
+BENCHMARK_MAIN();

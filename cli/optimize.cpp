@@ -1,0 +1,180 @@
+// gait optimize: gait design by optimisation (docs/optimisation-problems.md).
+#include <nlohmann/json.hpp>
+
+#include <atomic>
+#include <csignal>
+#include <cstdio>
+#include <iostream>
+#include <memory>
+#include <optional>
+#include <sstream>
+#include <string>
+
+#include "commands.hpp"
+#include "gait/errors.hpp"
+#include "gait/gaitopt/gait_nlp.hpp"
+#include "gait/gaitopt/initial_guess.hpp"
+#include "gait/gaitopt/optimise.hpp"
+#include "gait/io/hdf5.hpp"
+#include "gait/solvers/factory.hpp"
+
+namespace gait::cli {
+namespace {
+
+// Set by SIGINT; lock-free, so safe to store from a signal handler.
+std::atomic<bool> interrupt_requested{false};
+extern "C" void on_interrupt(int) { interrupt_requested.store(true); }
+
+struct OptimizeOptions {
+  std::string problem;
+  std::string output;
+  std::optional<double> speed;
+  std::optional<std::string> solver;
+  std::string init;
+  std::optional<double> max_time;
+  std::optional<int> max_iterations;
+  std::string derivatives;
+  bool derivative_test = false;
+  bool json = false;
+  bool quiet = false;
+};
+
+// Restores the previous SIGINT disposition when the solve is over.
+class InterruptGuard {
+ public:
+  InterruptGuard() {
+    interrupt_requested.store(false);
+    previous_ = std::signal(SIGINT, on_interrupt);
+  }
+  ~InterruptGuard() { std::signal(SIGINT, previous_ == SIG_ERR ? SIG_DFL : previous_); }
+  InterruptGuard(const InterruptGuard&) = delete;
+  InterruptGuard& operator=(const InterruptGuard&) = delete;
+
+ private:
+  void (*previous_)(int) = SIG_DFL;
+};
+
+int run(const OptimizeOptions& o) {
+  gaitopt::OptimisationProblem problem = gaitopt::load_optimisation_problem(o.problem);
+  const double speed = o.speed.value_or(problem.description.speed);
+  if (!(speed > 0.0)) throw ConfigError("--speed must be > 0 m/s");
+  gaitopt::OptimiseOptions options;
+  options.solver = o.solver;
+  options.max_time = o.max_time;
+  options.max_iterations = o.max_iterations;
+  options.derivative_test = o.derivative_test;
+  if (o.derivatives == "exact")
+    options.derivatives = opt::DerivativeMode::exact;
+  else if (o.derivatives == "forward")
+    options.derivatives = opt::DerivativeMode::forward_difference;
+  else if (o.derivatives == "central")
+    options.derivatives = opt::DerivativeMode::central_difference;
+  const std::string solver_name = o.solver.value_or(problem.description.solver.name);
+  std::unique_ptr<opt::Solver> solver = solvers::make_solver(solver_name);
+
+  std::ostream& log = o.json ? std::cerr : std::cout;
+  gaitopt::GaitPoint start;
+  if (!o.init.empty()) {
+    start = gaitopt::gait_from_table(io::read_gait_table(o.init), *problem.closed_loop);
+    if (!o.quiet) log << "starting gait: " << o.init << "\n";
+  } else {
+    gaitopt::GuessReport guess;
+    start = gaitopt::initial_gait(problem, speed, &guess);
+    if (!o.quiet)
+      for (const auto& note : guess.notes) log << "initial guess (" << guess.method << "): " << note << "\n";
+  }
+  const gaitopt::GaitNlp nlp(problem.closed_loop, problem.description, speed, start);
+  if (!o.quiet)
+    log << "NLP: " << nlp.problem().num_variables() << " variables, " << nlp.problem().num_constraints()
+        << " constraints, " << nlp.phases().size() << " phases; solver " << solver->name() << ", target speed "
+        << speed << " m/s\n";
+
+  InterruptGuard guard;
+  options.stop_request = &interrupt_requested;
+  if (!o.quiet)
+    options.progress = [&log](const opt::IterationProgress& p) {
+      char line[160];
+      std::snprintf(line, sizeof line, "iter %4d  objective %.8e  violation %.3e  %8.1f s\n", p.iteration, p.objective,
+                    p.constraint_violation, p.elapsed_seconds);
+      log << line << std::flush;
+    };
+  const gaitopt::AcceptanceCriteria criteria = gaitopt::default_criteria(problem.description);
+  const gaitopt::OptimiseResult result = gaitopt::optimise(nlp, *solver, options, criteria);
+  const opt::SolveResult& s = result.solve;
+
+  const io::GaitTable table = gaitopt::make_gait_table(problem, nlp, result.best, result.acceptance, &s);
+  io::write_gait_table(table, o.output);
+
+  const opt::Solution& best = !s.best_point.empty() ? s.best_point : s.final_point;
+  const bool converged = s.succeeded();
+  const bool accepted = result.acceptance.passed;
+  if (o.json) {
+    nlohmann::json j;
+    j["status"] = std::string(opt::to_string(s.status));
+    j["solver"] = s.solver;
+    j["solver_status"] = s.solver_status;
+    j["message"] = s.message;
+    j["iterations"] = s.iterations;
+    j["evaluations"] = {{"objective", s.evaluations.objective}, {"gradient", s.evaluations.gradient},
+                        {"constraints", s.evaluations.constraints}, {"jacobian", s.evaluations.jacobian},
+                        {"points", s.evaluations.points}};
+    j["wall_time"] = s.wall_time;
+    j["cost"] = result.best_cost;
+    j["cost_kind"] = gaitopt::to_string(problem.description.cost.kind);
+    j["max_violation"] = best.empty() ? nullptr : nlohmann::json(best.max_violation());
+    j["most_violated_set"] = best.empty() ? "" : best.most_violated_set();
+    j["converged"] = converged;
+    j["accepted"] = accepted;
+    nlohmann::json checks = nlohmann::json::array();
+    for (const auto& c : result.acceptance.checks)
+      checks.push_back({{"name", c.name}, {"passed", c.passed}, {"value", c.value}, {"detail", c.detail}});
+    j["checks"] = checks;
+    nlohmann::json metrics;
+    for (Eigen::Index i = 0; i < table.metrics.size(); ++i) metrics[table.metrics.names[static_cast<size_t>(i)]] = table.metrics.values[i];
+    j["metrics"] = metrics;
+    j["output"] = o.output;
+    std::cout << j.dump(2) << "\n";
+  } else {
+    log << "status: " << opt::to_string(s.status) << " (" << s.solver_status << ")"
+        << (s.message.empty() ? "" : ": " + s.message) << "\n";
+    log << "iterations " << s.iterations << ", model points " << s.evaluations.points << ", wall time " << s.wall_time
+        << " s\n";
+    if (!best.empty())
+      log << "best point: cost " << result.best_cost << ", largest violation " << best.max_violation()
+          << (best.most_violated_set().empty() ? "" : " in '" + best.most_violated_set() + "'") << "\n";
+    for (const auto& c : result.acceptance.checks) log << (c.passed ? "  ok    " : "  FAIL  ") << c.name << ": " << c.detail << "\n";
+    log << "wrote " << o.output << (converged && accepted ? "" : " (best point; not an accepted gait)") << "\n";
+  }
+  if (converged && accepted) return static_cast<int>(ExitCode::ok);
+  if (s.status == opt::SolveStatus::evaluation_error && s.evaluation_exception) return static_cast<int>(opt::exit_code(s));
+  return static_cast<int>(ExitCode::failure);
+}
+
+}  // namespace
+
+void register_optimize(CLI::App& app, Commands& commands) {
+  auto options = std::make_shared<OptimizeOptions>();
+  CLI::App* sub = app.add_subcommand("optimize", "Design a periodic gait by optimisation (docs/optimisation-problems.md)");
+  sub->add_option("problem", options->problem, "Problem file (TOML) with an [optimisation] section")
+      ->required()
+      ->check(CLI::ExistingFile);
+  sub->add_option("-o,--output", options->output, "Gait table to write (HDF5), also when the solve fails")->required();
+  sub->add_option("--speed", options->speed, "Target average speed in m/s (overrides optimisation.speed)");
+  sub->add_option("--solver", options->solver, "ipopt, nlopt-slsqp or nlopt-cobyla (overrides optimisation.solver.name)")
+      ->check(CLI::IsMember({"ipopt", "nlopt-slsqp", "nlopt-cobyla"}));
+  sub->add_option("--init", options->init, "Start from an earlier gait table written by gait optimize")
+      ->check(CLI::ExistingFile);
+  sub->add_option("--max-time", options->max_time, "Wall-time limit in s; the best point is written when it is hit");
+  sub->add_option("--max-iterations", options->max_iterations, "Iteration limit (NLopt: evaluations)");
+  sub->add_option("--derivatives", options->derivatives, "exact (default), forward or central finite differences")
+      ->check(CLI::IsMember({"exact", "forward", "central"}));
+  sub->add_flag("--derivative-test", options->derivative_test, "Run Ipopt's derivative checker at the initial point");
+  sub->add_flag("--json", options->json, "Print a JSON summary on stdout (progress goes to stderr)");
+  sub->add_flag("-q,--quiet", options->quiet, "No progress output");
+  sub->footer(
+      "Exit codes: 0 converged and the gait passed its acceptance checks; 1 not converged or a check failed (the best "
+      "point is written anyway); 65/66/78 bad problem file, missing input, bad options.");
+  sub->callback([options, &commands]() { commands.action = [options]() { return run(*options); }; });
+}
+
+}  // namespace gait::cli

@@ -1,0 +1,302 @@
+// gait simulate: closed-loop simulation of a gait for a number of steps (docs/controller.md).
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <limits>
+#include <map>
+#include <memory>
+#include <set>
+#include <sstream>
+
+#include "commands.hpp"
+#include "gait/errors.hpp"
+#include "gait/hzd/problem.hpp"
+#include "gait/io/atomic_file.hpp"
+#include "gait/io/hdf5.hpp"
+#include "gait/sim/simulate.hpp"
+
+namespace gait::cli {
+namespace {
+
+struct SimulateOptions {
+  std::string input;
+  int steps = 1;
+  std::vector<std::string> perturb;
+  std::string output;
+  bool json = false;
+  std::string controller;
+  bool no_correction = false;
+  double rel_tol = 1e-8;
+  double abs_tol = 1e-10;
+  double sample_dt = 0.002;
+};
+
+/// Step statistics from the event log: a step ends at each re-origin (touchdown) event.
+struct StepSummary {
+  std::vector<double> lengths;
+  std::vector<double> times;
+};
+
+std::string format_number(double v, int digits = 4) {
+  std::ostringstream s;
+  s << std::setprecision(digits) << v;
+  return s.str();
+}
+
+/// Applies NAME=VALUE perturbations (added to a parameter or to a state entry q.<c> / dq.<c>).
+void apply_perturbations(const std::vector<std::string>& items, const hzd::ClosedLoop& loop, Eigen::VectorXd& p,
+                         Eigen::VectorXd& x0) {
+  for (const auto& item : items) {
+    const auto eq = item.find('=');
+    if (eq == std::string::npos || eq == 0)
+      throw ConfigError("--perturb '" + item + "': expected NAME=VALUE (e.g. dq.q_Tor=0.3 or beta.torso_offset=0.02)");
+    const std::string name = item.substr(0, eq);
+    double value = 0.0;
+    try {
+      size_t used = 0;
+      value = std::stod(item.substr(eq + 1), &used);
+      if (used != item.size() - eq - 1) throw std::invalid_argument("trailing characters");
+    } catch (const std::exception&) {
+      throw ConfigError("--perturb '" + item + "': '" + item.substr(eq + 1) + "' is not a number");
+    }
+    if (const auto i = loop.parameter_layout().find_entry(name)) {
+      p[*i] += value;
+    } else if (const auto j = loop.state_layout().find(name)) {
+      x0[*j] += value;
+    } else {
+      throw ConfigError("--perturb '" + item + "': '" + name +
+                        "' is neither a parameter (alpha.<domain>.<output>.<k>, theta.<domain>.plus, "
+                        "vc.<subphase>.<input>.stiffness, beta.<name>, ...) nor a state entry (q.<coordinate>, "
+                        "dq.<coordinate>)");
+    }
+  }
+}
+
+void write_csv(const std::string& path, const hzd::ClosedLoop& loop, const sim::SimulationResult& result) {
+  std::vector<std::string> channels;
+  std::set<std::string> seen;
+  for (const auto& segment : result.segments)
+    for (const auto& name : segment.output_names)
+      if (seen.insert(name).second) channels.push_back(name);
+  std::ostringstream out;
+  out << std::setprecision(10);
+  out << "t,domain";
+  for (const auto& name : loop.state_layout().names) out << "," << name;
+  for (const auto& name : channels) out << "," << name;
+  out << "\n";
+  for (const auto& segment : result.segments) {
+    std::map<std::string, Eigen::Index> column;
+    for (size_t k = 0; k < segment.output_names.size(); ++k) column[segment.output_names[k]] = static_cast<Eigen::Index>(k);
+    const auto states = segment.states();
+    const auto outputs = segment.outputs();
+    for (Eigen::Index s = 0; s < segment.size(); ++s) {
+      out << segment.time[static_cast<size_t>(s)] << "," << segment.domain_name;
+      for (Eigen::Index i = 0; i < states.rows(); ++i) out << "," << states(i, s);
+      for (const auto& name : channels) {
+        out << ",";
+        const auto it = column.find(name);
+        if (it != column.end()) out << outputs(it->second, s);
+      }
+      out << "\n";
+    }
+  }
+  io::write_text_atomically(path, out.str());
+}
+
+/// A gait table holding the gait and the simulated trajectory segments (docs/gait-table.md).
+void write_hdf5(const std::string& path, const hzd::Problem& problem, const Eigen::VectorXd& p,
+                const sim::SimulationResult& result, const std::map<std::string, double>& metrics) {
+  const hzd::ClosedLoop& loop = *problem.closed_loop;
+  const auto& robot = loop.plant().description();
+  const int n = robot.num_coordinates();
+  io::GaitTable table;
+  table.identity.robot_name = robot.name;
+  table.identity.problem_name = std::filesystem::path(problem.file).stem().string();
+  table.identity.created = io::utc_timestamp();
+  for (const auto& c : robot.coordinates) {
+    table.layout.coordinate_names.push_back(c.name);
+    table.layout.coordinate_units.push_back(c.name.rfind("p_", 0) == 0 ? "m" : "rad");
+  }
+  for (const auto& a : robot.actuators) {
+    table.layout.input_names.push_back(a.name);
+    table.layout.input_units.push_back("N m");
+  }
+  table.layout.stick_point_names = loop.description().stick_figure_points;
+  for (const auto& dc : loop.description().domains) {
+    io::Domain d;
+    d.name = dc.domain;
+    d.phase.coefficients = dc.phase.coefficients;
+    d.phase.offset = dc.phase.offset;
+    d.phase.unit = "";
+    const auto vcp = loop.constraint_parameters(dc.hybrid_domain, p);
+    d.theta_plus = vcp.theta_plus;
+    d.theta_minus = vcp.theta_minus;
+    for (const auto& o : dc.outputs) {
+      d.output_names.push_back(o.name);
+      d.output_units.push_back("");
+    }
+    d.alpha = vcp.alpha;
+    table.domains.push_back(std::move(d));
+  }
+  for (const auto& [name, value] : metrics) table.metrics.add(name, value, "");
+  int index = 0;
+  for (const auto& segment : result.segments) {
+    if (segment.size() == 0) continue;
+    io::TrajectorySegment s;
+    const int h = loop.hybrid_domain(segment.domain);
+    s.name = std::to_string(index++) + "_" + segment.domain_name;
+    s.domain = loop.description().domains[static_cast<size_t>(h)].domain;
+    const auto states = segment.states();
+    s.t = Eigen::Map<const Eigen::VectorXd>(segment.time.data(), segment.size());
+    s.q = states.topRows(n).transpose();
+    s.dq = states.middleRows(n, n).transpose();
+    const auto outputs = segment.outputs();
+    s.u = outputs.topRows(static_cast<Eigen::Index>(robot.actuators.size())).transpose();
+    table.trajectories.push_back(std::move(s));
+  }
+  io::write_gait_table(table, path);
+}
+
+int run_simulate(const SimulateOptions& o) {
+  hzd::ClosedLoopOptions loop_options;
+  if (o.no_correction) loop_options.correction_polynomials = false;
+  hzd::Problem problem = hzd::load_problem(o.input, loop_options);
+  if (!o.controller.empty()) {
+    const auto& d = problem.closed_loop->description();
+    auto controller = std::shared_ptr<const hzd::Controller>(hzd::make_controller(o.controller, {d.epsilon, d.kp, d.kd}));
+    problem.closed_loop = std::make_shared<const hzd::ClosedLoop>(problem.plant, d, controller, loop_options);
+  }
+  const hzd::ClosedLoop& loop = *problem.closed_loop;
+  Eigen::VectorXd p = problem.gait.parameters;
+  auto [domain, x0] = hzd::initial_state(loop, problem.gait);
+  apply_perturbations(o.perturb, loop, p, x0);
+  // A velocity perturbation is an impulse: keep the contacts of the initial domain.
+  x0 = loop.with_consistent_velocity(domain, x0);
+
+  // The step ends at the re-origin guard (touchdown).
+  int stop_domain = -1, stop_guard = -1;
+  for (int d = 0; d < loop.num_domains() && stop_domain < 0; ++d) {
+    const int g = loop.guard_index(d, loop.description().re_origin_guard);
+    if (g >= 0) {
+      stop_domain = d;
+      stop_guard = g;
+    }
+  }
+  if (stop_domain < 0) throw ConfigError("no domain has the re-origin guard '" + loop.description().re_origin_guard + "'");
+
+  sim::SimulationOptions options;
+  options.rel_tol = o.rel_tol;
+  options.abs_tol = o.abs_tol;
+  options.sample_dt = o.sample_dt;
+  options.record_trajectory = !o.output.empty();
+  options.max_events = 20 * o.steps + 100;
+  options.t_max = 10.0 * o.steps + 10.0;
+  const sim::SimulationResult result = sim::simulate(
+      loop, domain, 0.0, x0, p,
+      sim::StopCondition::at_event(stop_domain, stop_guard, sim::StopCondition::Side::after_reset, o.steps), options);
+
+  const auto& layout = loop.state_layout();
+  StepSummary steps;
+  double last_touchdown = 0.0;
+  for (const auto& e : result.events) {
+    if (e.domain_before != stop_domain || e.guard != stop_guard || e.domain_after < 0) continue;
+    steps.lengths.push_back(e.x_plus[layout.memory_step_length]);
+    steps.times.push_back(e.time - last_touchdown);
+    last_touchdown = e.time;
+  }
+  const int completed = static_cast<int>(steps.lengths.size());
+  double distance = 0.0;
+  for (double l : steps.lengths) distance += l;
+  const double mean_length = completed ? distance / completed : std::nan("");
+  const double mean_time = completed ? last_touchdown / completed : std::nan("");
+  const double speed = completed ? distance / last_touchdown : std::nan("");
+  std::map<std::string, double> fractions;
+  double total_time = 0.0;
+  for (const auto& pd : loop.plant().domains()) total_time += result.final_state[layout.index("acc.time." + pd.name)];
+  for (const auto& pd : loop.plant().domains())
+    fractions[pd.name] = total_time > 0.0 ? result.final_state[layout.index("acc.time." + pd.name)] / total_time : 0.0;
+  const bool ok = result.stop_reason == sim::StopReason::reached_stop_event;
+  std::string why = sim::to_string(result.stop_reason);
+  if (!result.terminal_reason.empty()) why += ": " + result.terminal_reason;
+  else if (!result.message.empty()) why += ": " + result.message;
+
+  std::map<std::string, double> metrics{{"steps_completed", completed},
+                                        {"average_speed", speed},
+                                        {"mean_step_length", mean_length},
+                                        {"mean_step_time", mean_time},
+                                        {"simulated_time", result.final_time}};
+  if (!o.output.empty()) {
+    const std::string ext = std::filesystem::path(o.output).extension().string();
+    if (ext == ".csv")
+      write_csv(o.output, loop, result);
+    else if (ext == ".h5" || ext == ".hdf5")
+      write_hdf5(o.output, problem, p, result, metrics);
+    else
+      throw ConfigError("-o " + o.output + ": the extension must be .csv, .h5 or .hdf5");
+  }
+
+  if (o.json) {
+    nlohmann::json j;
+    j["input"] = o.input;
+    j["controller"] = loop.controller().name();
+    j["correction_polynomials"] = loop.correction_polynomials();
+    j["steps_requested"] = o.steps;
+    j["steps_completed"] = completed;
+    j["completed"] = ok;
+    j["stop_reason"] = sim::to_string(result.stop_reason);
+    j["terminal_reason"] = result.terminal_reason;
+    j["message"] = result.message;
+    j["final_time"] = result.final_time;
+    j["final_domain"] = result.final_domain >= 0 ? loop.domain_name(result.final_domain) : "";
+    j["events"] = result.num_events;
+    auto number = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+    j["average_speed"] = number(speed);
+    j["mean_step_length"] = number(mean_length);
+    j["mean_step_time"] = number(mean_time);
+    j["step_lengths"] = steps.lengths;
+    j["step_times"] = steps.times;
+    j["time_fractions"] = fractions;
+    j["effort"] = result.final_state[layout.acc_effort];
+    j["output"] = o.output;
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << "gait simulate " << o.input << " (" << loop.controller().name()
+              << (loop.correction_polynomials() ? ", correction polynomials" : ", no correction polynomials") << ")\n";
+    std::cout << "  steps completed   " << completed << " of " << o.steps << "\n";
+    if (completed) {
+      std::cout << "  average speed     " << format_number(speed) << " m/s\n";
+      std::cout << "  step length       " << format_number(mean_length) << " m (mean)\n";
+      std::cout << "  step time         " << format_number(mean_time) << " s (mean)\n";
+    }
+    for (const auto& [name, f] : fractions) std::cout << "  " << std::left << std::setw(18) << (name + " fraction") << format_number(100.0 * f, 3) << " %\n";
+    std::cout << "  simulated time    " << format_number(result.final_time) << " s, " << result.num_events << " events\n";
+    std::cout << "  stopped           " << why << "\n";
+    if (!o.output.empty()) std::cout << "  trajectory        " << o.output << "\n";
+  }
+  return ok ? static_cast<int>(ExitCode::ok) : static_cast<int>(ExitCode::failure);
+}
+
+}  // namespace
+
+void register_simulate(CLI::App& app, Commands& commands) {
+  auto options = std::make_shared<SimulateOptions>();
+  CLI::App* sub = app.add_subcommand("simulate", "Simulate a gait in closed loop for a number of steps");
+  sub->add_option("PROBLEM_OR_GAIT", options->input, "Problem file or gait file (TOML)")->required();
+  sub->add_option("-n,--steps", options->steps, "Steps (touchdowns) to simulate")->check(CLI::PositiveNumber);
+  sub->add_option("-p,--perturb", options->perturb,
+                  "NAME=VALUE added to a parameter (e.g. beta.torso_offset) or a state entry (e.g. dq.q_Tor)");
+  sub->add_option("-o,--output", options->output, "Trajectory file: .csv, or .h5 (a gait table with the segments)");
+  sub->add_flag("--json", options->json, "Print the summary as JSON");
+  sub->add_option("-c,--controller", options->controller, "Controller overriding [controller].kind (io_linearization, pd)");
+  sub->add_flag("--no-correction", options->no_correction, "Switch the correction polynomials off");
+  sub->add_option("--rtol", options->rel_tol, "CVODES relative tolerance")->check(CLI::PositiveNumber);
+  sub->add_option("--atol", options->abs_tol, "CVODES absolute tolerance")->check(CLI::PositiveNumber);
+  sub->add_option("--sample-dt", options->sample_dt, "Trajectory sampling period (s); 0 = every internal step")
+      ->check(CLI::NonNegativeNumber);
+  sub->callback([options, &commands] { commands.action = [options] { return run_simulate(*options); }; });
+}
+
+}  // namespace gait::cli

@@ -1,0 +1,43 @@
+#pragma once
+/// The forward-mode automatic-differentiation scalar of the closed loop and small helpers.
+/// Derivative vectors are dynamic (Eigen::VectorXd): the closed loop seeds only the directions a
+/// quantity can depend on (the physical state for the robot dynamics, then the physical state,
+/// the correction memory and the active parameter blocks of a domain), so sizes stay small.
+#include <Eigen/Dense>
+#include <unsupported/Eigen/AutoDiff>
+
+namespace gait::hzd {
+
+using ADScalar = Eigen::AutoDiffScalar<Eigen::VectorXd>;
+using ADVector = Eigen::Matrix<ADScalar, Eigen::Dynamic, 1>;
+using ADMatrix = Eigen::Matrix<ADScalar, Eigen::Dynamic, Eigen::Dynamic>;
+
+/// Directions of the robot-dynamics layer (the physical state, 2n) up to which the closed loop
+/// uses ADPlantScalar: its derivative vector lives on the stack, which makes the robot's
+/// constrained dynamics about three times cheaper to differentiate than with heap vectors.
+inline constexpr int kMaxPlantDirections = 32;
+using ADPlantScalar =
+    Eigen::AutoDiffScalar<Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxPlantDirections, 1>>;
+
+/// A variable: value v with derivative e_index among num_directions directions.
+inline ADScalar ad_variable(double value, int num_directions, int index) {
+  return ADScalar(value, num_directions, index);
+}
+/// A constant with an explicit all-zero derivative vector of num_directions entries.
+inline ADScalar ad_constant(double value, int num_directions) {
+  return ADScalar(value, Eigen::VectorXd::Zero(num_directions));
+}
+/// The same scalar with its derivative vector embedded at `offset` into num_directions zeros.
+template <class AD>
+ADScalar ad_widen(const AD& x, int num_directions, int offset = 0) {
+  Eigen::VectorXd d = Eigen::VectorXd::Zero(num_directions);
+  if (x.derivatives().size() > 0) d.segment(offset, x.derivatives().size()) = x.derivatives();
+  return ADScalar(x.value(), d);
+}
+/// Derivative vector of x padded with zeros to num_directions (an empty derivative is zero).
+inline Eigen::VectorXd ad_gradient(const ADScalar& x, int num_directions) {
+  if (x.derivatives().size() == 0) return Eigen::VectorXd::Zero(num_directions);
+  return x.derivatives();
+}
+
+}  // namespace gait::hzd

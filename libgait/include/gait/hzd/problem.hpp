@@ -1,0 +1,36 @@
+#pragma once
+/// A problem file (docs/problem-files.md) loaded into a closed loop and a gait:
+///   [robot]        file = robot file, relative to the problem file
+///   [controller]   gait/hzd/controller_description.hpp
+///   [initial_gait] or [gait]   gait/hzd/gait.hpp ([gait] wins when both are present)
+/// A gait file is a TOML file with `problem = "<problem file>"` (relative to the gait file) and a
+/// [gait] section; loading it loads the problem and takes the gait from the gait file. Sections
+/// of the optimiser (added by gait/opt) are ignored here.
+#include <memory>
+#include <string>
+
+#include "gait/hzd/closed_loop.hpp"
+#include "gait/hzd/gait.hpp"
+#include "gait/hzd/plant.hpp"
+
+namespace gait::hzd {
+
+/// The open-loop hybrid model of a robot file as a HybridPlant (gait::hybrid::HybridModel behind
+/// it). Throws as gait::robot::load_robot and the hybrid-model loader.
+std::shared_ptr<const HybridPlant> load_plant(const std::string& robot_file);
+
+struct Problem {
+  std::string file;        ///< the problem file
+  std::string gait_file;   ///< where the gait was read from (the problem or a gait file)
+  std::string robot_file;  ///< resolved path of the robot file
+  std::shared_ptr<const HybridPlant> plant;
+  std::shared_ptr<const ClosedLoop> closed_loop;
+  Gait gait;
+};
+
+/// Loads a problem file or a gait file (see above). Throws gait::NoInputError for a missing file,
+/// gait::DataError for a malformed one (naming file, line, key and reason), gait::ConfigError if
+/// the controller does not fit the robot.
+Problem load_problem(const std::string& path, const ClosedLoopOptions& options = {});
+
+}  // namespace gait::hzd

@@ -1,0 +1,213 @@
+// The HybridPlant of a robot file: gait::hybrid::HybridModel behind the closed loop's interface.
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include "gait/hybrid/hybrid_model.hpp"
+#include "gait/hzd/problem.hpp"
+
+namespace gait::hzd {
+namespace {
+
+/// Workspaces handed out one per concurrent call, so that the plant stays immutable and
+/// thread-safe while repeated calls reuse their buffers instead of reallocating them. AutoDiff
+/// workspaces are kept per derivative-vector size: a buffer left with derivatives of another size
+/// would be combined with the new ones by the algorithms' incremental updates.
+template <class Workspace>
+class WorkspacePool {
+ public:
+  explicit WorkspacePool(const hybrid::HybridModel& model) : model_(&model) {}
+
+  class Lease {
+   public:
+    Lease(WorkspacePool& pool, std::unique_ptr<Workspace> w, Eigen::Index size)
+        : pool_(&pool), workspace_(std::move(w)), size_(size) {}
+    Lease(const Lease&) = delete;
+    Lease& operator=(const Lease&) = delete;
+    ~Lease() { pool_->give_back(std::move(workspace_), size_); }
+    Workspace& operator*() { return *workspace_; }
+
+   private:
+    WorkspacePool* pool_;
+    std::unique_ptr<Workspace> workspace_;
+    Eigen::Index size_;
+  };
+
+  Lease take(Eigen::Index derivative_size = 0) {
+    std::unique_ptr<Workspace> w;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      for (auto it = free_.begin(); it != free_.end(); ++it)
+        if (it->first == derivative_size) {
+          w = std::move(it->second);
+          free_.erase(it);
+          break;
+        }
+    }
+    if (!w) w = std::make_unique<Workspace>(*model_);
+    return Lease(*this, std::move(w), derivative_size);
+  }
+
+ private:
+  void give_back(std::unique_ptr<Workspace> w, Eigen::Index derivative_size) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    free_.emplace_back(derivative_size, std::move(w));
+  }
+
+  const hybrid::HybridModel* model_;
+  std::mutex mutex_;
+  std::vector<std::pair<Eigen::Index, std::unique_ptr<Workspace>>> free_;
+};
+
+template <class S>
+Eigen::Index derivative_size(const Vector<S>& v) {
+  Eigen::Index size = 0;
+  for (Eigen::Index i = 0; i < v.size(); ++i) size = std::max(size, v[i].derivatives().size());
+  return size;
+}
+
+int plant_axis(int world_axis) { return world_axis == 0 ? 0 : 1; }
+
+PlantConstraint to_plant(const hybrid::Constraint& c, const robot::RobotDescription& robot) {
+  PlantConstraint out;
+  if (c.kind == hybrid::Constraint::Kind::point) {
+    out.kind = PlantConstraint::Kind::point;
+    out.point = robot.points.at(static_cast<size_t>(c.point)).name;
+    out.axis = plant_axis(c.axis);
+  } else {
+    out.kind = PlantConstraint::Kind::coordinate;
+    out.coordinate = c.coordinate;
+    out.value = c.value.value_or(0.0);
+  }
+  return out;
+}
+
+class HybridModelPlant final : public HybridPlant {
+ public:
+  explicit HybridModelPlant(hybrid::HybridModel model)
+      : model_(std::move(model)), double_pool_(model_), ad_pool_(model_), ad_plant_pool_(model_) {
+    const auto& robot = model_.robot().description();
+    for (const auto& d : model_.domains()) {
+      PlantDomain pd;
+      pd.name = d.name;
+      pd.inputs = d.inputs;
+      for (const auto& c : d.constraints) pd.constraints.push_back(to_plant(c, robot));
+      for (const auto& g : d.guards) {
+        PlantGuard pg;
+        pg.name = g.name;
+        pg.threshold = g.threshold;
+        pg.direction = g.direction;
+        pg.next_domain = g.next_domain;
+        switch (g.kind) {
+          case hybrid::GuardKind::point_position:
+            pg.kind = PlantGuard::Kind::point_position;
+            pg.point = robot.points.at(static_cast<size_t>(g.point)).name;
+            pg.axis = plant_axis(g.axis);
+            break;
+          case hybrid::GuardKind::constraint_force:
+            pg.kind = PlantGuard::Kind::constraint_force;
+            pg.lambda_index = g.constraint;
+            break;
+          case hybrid::GuardKind::coordinate_value:
+            pg.kind = PlantGuard::Kind::coordinate_value;
+            pg.coordinate = g.coordinate;
+            break;
+        }
+        pd.guards.push_back(pg);
+      }
+      domains_.push_back(std::move(pd));
+    }
+  }
+
+  const robot::RobotDescription& description() const override { return model_.robot().description(); }
+  const std::vector<PlantDomain>& domains() const override { return domains_; }
+
+  void dynamics(int domain, const Vector<double>& q, const Vector<double>& dq, AffineDynamics<double>& out) const override {
+    auto lease = double_pool_.take();
+    dynamics_t(domain, *lease, q, dq, out);
+  }
+  void dynamics(int domain, const Vector<ADScalar>& q, const Vector<ADScalar>& dq,
+                AffineDynamics<ADScalar>& out) const override {
+    auto lease = ad_pool_.take(derivative_size(q));
+    dynamics_t(domain, *lease, q, dq, out);
+  }
+  void dynamics(int domain, const Vector<ADPlantScalar>& q, const Vector<ADPlantScalar>& dq,
+                AffineDynamics<ADPlantScalar>& out) const override {
+    auto lease = ad_plant_pool_.take(derivative_size(q));
+    dynamics_t(domain, *lease, q, dq, out);
+  }
+  void reset(int domain, int guard, const Vector<double>& q, const Vector<double>& dq, Vector<double>& q_plus,
+             Vector<double>& dq_plus) const override {
+    auto lease = double_pool_.take();
+    reset_t(domain, guard, *lease, q, dq, q_plus, dq_plus);
+  }
+  void reset(int domain, int guard, const Vector<ADScalar>& q, const Vector<ADScalar>& dq, Vector<ADScalar>& q_plus,
+             Vector<ADScalar>& dq_plus) const override {
+    auto lease = ad_pool_.take(derivative_size(q));
+    reset_t(domain, guard, *lease, q, dq, q_plus, dq_plus);
+  }
+  Eigen::Matrix<double, 2, 1> point_position(int point, const Vector<double>& q) const override {
+    auto lease = double_pool_.take();
+    const robot::Vector3<double> p = robot::point_position<double>(model_.robot(), (*lease).robot, q, point);
+    return {p[0], p[2]};
+  }
+  Eigen::Matrix<ADScalar, 2, 1> point_position(int point, const Vector<ADScalar>& q) const override {
+    auto lease = ad_pool_.take(derivative_size(q));
+    const robot::Vector3<ADScalar> p = robot::point_position<ADScalar>(model_.robot(), (*lease).robot, q, point);
+    return {p[0], p[2]};
+  }
+  Eigen::Matrix<double, 2, 1> point_velocity(int point, const Vector<double>& q, const Vector<double>& dq) const override {
+    auto lease = double_pool_.take();
+    const robot::Vector3<double> v = robot::point_velocity<double>(model_.robot(), (*lease).robot, q, dq, point);
+    return {v[0], v[2]};
+  }
+  Eigen::Matrix<ADScalar, 2, 1> point_velocity(int point, const Vector<ADScalar>& q,
+                                               const Vector<ADScalar>& dq) const override {
+    auto lease = ad_pool_.take(derivative_size(q));
+    const robot::Vector3<ADScalar> v = robot::point_velocity<ADScalar>(model_.robot(), (*lease).robot, q, dq, point);
+    return {v[0], v[2]};
+  }
+  Eigen::Matrix<double, 2, Eigen::Dynamic> point_jacobian(int point, const Vector<double>& q) const override {
+    auto lease = double_pool_.take();
+    robot::Matrix2X<double> J;
+    robot::planar_point_jacobian<double>(model_.robot(), (*lease).robot, q, point, J);
+    return J;
+  }
+
+ private:
+  template <class S>
+  void dynamics_t(int domain, hybrid::HybridData<S>& data, const Vector<S>& q, const Vector<S>& dq,
+                  AffineDynamics<S>& out) const {
+    hybrid::constrained_dynamics<S>(model_, domain, data, q, dq);
+    out.ddq_drift = data.ddq_drift;
+    out.ddq_input = data.ddq_input;
+    out.lambda_drift = data.lambda_drift;
+    out.lambda_input = data.lambda_input;
+  }
+
+  template <class S>
+  void reset_t(int domain, int guard, hybrid::HybridData<S>& data, const Vector<S>& q, const Vector<S>& dq,
+               Vector<S>& q_plus, Vector<S>& dq_plus) const {
+    const int reset = model_.domain(domain).guards.at(static_cast<size_t>(guard)).reset;
+    if (reset < 0) {
+      q_plus = q;
+      dq_plus = dq;
+      return;
+    }
+    hybrid::apply_reset<S>(model_, reset, data, q, dq, q_plus, dq_plus);
+  }
+
+  hybrid::HybridModel model_;
+  std::vector<PlantDomain> domains_;
+  mutable WorkspacePool<hybrid::HybridData<double>> double_pool_;
+  mutable WorkspacePool<hybrid::HybridData<ADScalar>> ad_pool_;
+  mutable WorkspacePool<hybrid::HybridData<ADPlantScalar>> ad_plant_pool_;
+};
+
+}  // namespace
+
+std::shared_ptr<const HybridPlant> load_plant(const std::string& robot_file) {
+  return std::make_shared<HybridModelPlant>(hybrid::load_hybrid_model(robot_file));
+}
+
+}  // namespace gait::hzd

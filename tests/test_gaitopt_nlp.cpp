@@ -1,0 +1,150 @@
+// The gait NLP: exact derivatives against finite differences on both robots, the exact hybrid
+// invariance (outputs and their rates vanish at every domain's start), the phase structure, and a
+// RABBIT walking gait solved from its cold start that is periodic and meets its constraints.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <random>
+#include <sstream>
+#include <string>
+
+#include "gait/gaitopt/gait_nlp.hpp"
+#include "gait/gaitopt/initial_guess.hpp"
+#include "gait/gaitopt/optimise.hpp"
+#include "gait/opt/derivative_check.hpp"
+#include "gait/opt/evaluator.hpp"
+#include "gait/solvers/factory.hpp"
+#include "paths.hpp"
+
+namespace {
+
+using namespace gait;
+
+// A shipped problem file with its robot path made absolute, written to a scratch directory, so
+// that the test can override the optimisation settings it depends on.
+std::string shipped(const std::string& problem, const std::string& extra_name = "", const std::string& extra = "") {
+  std::ifstream in(test::source_path("problems/" + problem));
+  std::stringstream text;
+  std::string line;
+  while (std::getline(in, line)) {
+    const std::string relative = "file = \"../data/robots/";
+    if (line.rfind(relative, 0) == 0)
+      line = "file = \"" + test::source_path("data/robots/") + line.substr(relative.size());
+    text << line << "\n";
+  }
+  const std::string path = test::scratch_dir("gaitopt_nlp_" + problem + extra_name) + "/" + problem;
+  std::ofstream(path) << text.str() << extra;
+  return path;
+}
+
+struct Loaded {
+  gaitopt::OptimisationProblem problem;
+  std::unique_ptr<gaitopt::GaitNlp> nlp;
+};
+
+Loaded load(const std::string& problem) {
+  Loaded l{gaitopt::load_optimisation_problem(shipped(problem)), nullptr};
+  const gaitopt::GaitPoint start = gaitopt::initial_gait(l.problem, l.problem.description.speed);
+  l.nlp = std::make_unique<gaitopt::GaitNlp>(l.problem.closed_loop, l.problem.description, l.problem.description.speed,
+                                             start);
+  return l;
+}
+
+TEST(GaitNlp, PhasesOfOneStep) {
+  const auto mabel = load("mabel_running.toml");
+  std::vector<std::string> names;
+  for (const auto& ph : mabel.nlp->phases()) names.push_back(ph.name);
+  EXPECT_EQ(names, (std::vector<std::string>{"stance_compression", "stance_decompression", "flight"}));
+  EXPECT_TRUE(mabel.nlp->phases().back().re_origin);
+  const auto rabbit = load("rabbit_walking.toml");
+  ASSERT_EQ(rabbit.nlp->phases().size(), 1u);
+  EXPECT_TRUE(rabbit.nlp->phases()[0].first_of_domain && rabbit.nlp->phases()[0].last_of_domain);
+}
+
+// With exact invariance the first two Bézier coefficients of every domain come from its start
+// state: the outputs and their time derivatives must vanish there (y = H q + y₀ − h_d(0) and
+// ẏ = H q̇ − h_d'(0) ṡ, evaluated by the closed loop, not by the transcription).
+TEST(GaitNlp, ExactInvarianceZeroesOutputsAtEveryDomainStart) {
+  for (const std::string problem : {"mabel_running.toml", "rabbit_walking.toml"}) {
+    const auto l = load(problem);
+    const auto gait = l.nlp->decode(l.nlp->problem().initial_point());
+    const auto& cl = l.nlp->closed_loop();
+    const int n = cl.plant().num_coordinates();
+    for (size_t k = 0; k < l.nlp->phases().size(); ++k) {
+      const auto& ph = l.nlp->phases()[k];
+      if (!ph.first_of_domain) continue;
+      const auto& z = gait.starts[k];
+      const auto e = cl.evaluate(ph.domain, cl.make_state(ph.domain, z.head(n), z.tail(n), gait.parameters), gait.parameters);
+      EXPECT_LT(e.y.cwiseAbs().maxCoeff(), 1e-12) << problem << " " << ph.name;
+      EXPECT_LT(e.y_dot.cwiseAbs().maxCoeff(), 1e-10) << problem << " " << ph.name;
+      EXPECT_NEAR(e.s, 0.0, 1e-12) << problem << " " << ph.name;
+    }
+  }
+}
+
+TEST(GaitNlp, EncodeDecodeRoundTrip) {
+  const auto l = load("mabel_running.toml");
+  const Eigen::VectorXd w = l.nlp->problem().initial_point();
+  EXPECT_EQ((l.nlp->encode(l.nlp->decode(w)) - w).cwiseAbs().maxCoeff(), 0.0);
+}
+
+// RABBIT: the full derivative table (31 variables) against central differences.
+TEST(GaitNlp, RabbitJacobianMatchesFiniteDifferences) {
+  const auto l = load("rabbit_walking.toml");
+  opt::DerivativeCheckOptions o;
+  o.tolerance = 1e-4;
+  const auto report = opt::check_derivatives(l.nlp->problem(), l.nlp->problem().initial_point(), o);
+  EXPECT_TRUE(report.passed()) << report.to_string();
+}
+
+// MABEL: the full table costs 2 × 93 step simulations; directional derivatives J v against
+// central differences along random directions test every column at the price of two.
+TEST(GaitNlp, MabelJacobianMatchesFiniteDifferencesAlongRandomDirections) {
+  const auto l = load("mabel_running.toml");
+  const opt::Problem& P = l.nlp->problem();
+  const Eigen::VectorXd w = P.initial_point();
+  const Eigen::VectorXd scale = P.variable_scaling();
+  opt::Evaluator exact(P);
+  const Eigen::MatrixXd J = exact.jacobian(w);
+  const Eigen::VectorXd grad = exact.gradient(w);
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int trial = 0; trial < 2; ++trial) {
+    Eigen::VectorXd v(w.size());
+    for (Eigen::Index i = 0; i < v.size(); ++i) v[i] = u(rng) * scale[i];
+    const double h = 1e-6;
+    opt::Evaluator fd(P);
+    const Eigen::VectorXd gp = fd.constraints(w + h * v), gm = fd.constraints(w - h * v);
+    const double fp = fd.objective(w + h * v), fm = fd.objective(w - h * v);
+    const Eigen::VectorXd directional = (gp - gm) / (2 * h);
+    const Eigen::VectorXd analytic = J * v;
+    const Eigen::VectorXd cscale = P.constraint_scaling();
+    for (Eigen::Index r = 0; r < analytic.size(); ++r) {
+      Eigen::Index local = 0;
+      const auto& set = P.layout().constraint_set_at(r, local);
+      const double tol = 1e-4 * std::max({std::abs(analytic[r]), std::abs(directional[r]), cscale[r]});
+      EXPECT_NEAR(analytic[r], directional[r], tol) << set.name << "[" << local << "], direction " << trial;
+    }
+    const double df = grad.dot(v), dfd = (fp - fm) / (2 * h);
+    EXPECT_NEAR(df, dfd, 1e-4 * std::max({std::abs(df), std::abs(dfd), 1.0})) << "objective, direction " << trial;
+  }
+}
+
+// RABBIT walking from the cold-start heuristic: a periodic gait at the target speed that meets its
+// constraints, checked by simulating one step of the result (single shooting).
+TEST(GaitNlp, RabbitWalkingSolvesFromColdStart) {
+  auto problem = gaitopt::load_optimisation_problem(shipped("rabbit_walking.toml"));
+  const double speed = problem.description.speed;
+  const gaitopt::GaitPoint start = gaitopt::initial_gait(problem, speed);
+  const gaitopt::GaitNlp nlp(problem.closed_loop, problem.description, speed, start);
+  auto solver = solvers::make_solver("ipopt");
+  gaitopt::OptimiseOptions options;
+  options.max_time = 120.0;
+  const auto result = gaitopt::optimise(nlp, *solver, options, gaitopt::default_criteria(problem.description));
+  ASSERT_TRUE(result.converged()) << opt::to_string(result.solve.status) << " " << result.solve.solver_status;
+  for (const auto& c : result.acceptance.checks) EXPECT_TRUE(c.passed) << c.name << ": " << c.detail;
+  EXPECT_LT(result.acceptance.metrics.periodicity_error, 1e-6);
+  EXPECT_NEAR(result.acceptance.metrics.speed, speed, 0.01 * speed);
+}
+
+}  // namespace

@@ -1,0 +1,392 @@
+// The MABEL running closed loop (problems/mabel_running.toml): zero-dynamics invariance, hybrid
+// invariance by correction polynomials, flow/guard/reset Jacobians and the step sensitivities
+// against finite differences, tolerance convergence, fall detection, every controller.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "gait/hzd/problem.hpp"
+#include "gait/numerics/finite_difference.hpp"
+#include "gait/sim/simulate.hpp"
+#include "test_hzd_support.hpp"
+
+namespace {
+
+using namespace gait;
+using hzd::testing::domain;
+using hzd::testing::guard;
+
+class MabelRunning : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    problem_ = new hzd::Problem(hzd::load_problem(hzd::testing::problem_path("mabel_running.toml")));
+  }
+  static void TearDownTestSuite() {
+    delete problem_;
+    problem_ = nullptr;
+  }
+
+  const hzd::ClosedLoop& loop() const { return *problem_->closed_loop; }
+  const Eigen::VectorXd& p() const { return problem_->gait.parameters; }
+  std::pair<int, Eigen::VectorXd> start() const { return hzd::initial_state(loop(), problem_->gait); }
+  int flight() const { return domain(loop(), "flight"); }
+  int touchdown() const { return guard(loop(), flight(), "touchdown"); }
+
+  /// One full step from the hand-built initial state: stance → flight → stance.
+  sim::SimulationResult one_step(const sim::SimulationOptions& options, const Eigen::VectorXd* x0 = nullptr,
+                                 const Eigen::VectorXd* params = nullptr) const {
+    const auto [d, x_start] = start();
+    return sim::simulate(loop(), d, 0.0, x0 ? *x0 : x_start, params ? *params : p(),
+                         sim::StopCondition::at_event(flight(), touchdown()), options);
+  }
+
+  static hzd::Problem* problem_;
+};
+
+hzd::Problem* MabelRunning::problem_ = nullptr;
+
+TEST_F(MabelRunning, ParameterLayoutFollowsTheControllerDescription) {
+  const auto& layout = loop().parameter_layout();
+  // Stance: 3 outputs, degree 5; flight: 4 outputs, degree 6; two subphases with one vc input; β of eq. 82.
+  EXPECT_EQ(layout.block("alpha.stance").size, 3 * 6);
+  EXPECT_EQ(layout.block("alpha.flight").size, 4 * 7);
+  EXPECT_EQ(layout.block("theta.stance").size, 2);
+  EXPECT_EQ(layout.block("switch.stance").size, 1);
+  EXPECT_EQ(layout.block("vc.stance_compression").size, 2);
+  EXPECT_EQ(layout.block("vc.stance_decompression").size, 2);
+  EXPECT_EQ(layout.block("beta").size, 7);
+  EXPECT_EQ(layout.size(), 18 + 28 + 2 + 2 + 1 + 2 + 2 + 7);
+  // vec(α) column-major: coefficient k of output i at i + p k.
+  EXPECT_EQ(layout.entry("alpha.stance.q_Tor.3"), layout.block("alpha.stance").offset + 2 + 3 * 3);
+  EXPECT_THROW(layout.entry("alpha.stance.q_Tor.9"), ConfigError);
+  EXPECT_EQ(loop().num_domains(), 3);
+  EXPECT_EQ(loop().domain_name(0), "stance_compression");
+  EXPECT_EQ(loop().domain_name(1), "stance_decompression");
+  EXPECT_EQ(loop().domain_name(2), "flight");
+}
+
+TEST_F(MabelRunning, HandBuiltGaitCompletesAStanceFlightStanceStep) {
+  sim::SimulationOptions o;
+  o.record_trajectory = false;
+  const auto r = one_step(o);
+  ASSERT_EQ(r.stop_reason, sim::StopReason::reached_stop_event) << r.message << r.terminal_reason;
+  ASSERT_EQ(r.events.size(), 3u);
+  EXPECT_EQ(loop().domain_name(r.events[0].domain_after), "stance_decompression");
+  EXPECT_EQ(loop().domain_name(r.events[1].domain_after), "flight");
+  EXPECT_EQ(loop().domain_name(r.events[2].domain_after), "stance_compression");
+  const auto& s = loop().state_layout();
+  const double step_length = r.final_state[s.memory_step_length];
+  const double stance_time = r.final_state[s.index("acc.time.stance")];
+  const double flight_time = r.final_state[s.index("acc.time.flight")];
+  // A running step: real flight, forward progress, the accumulated times add up to the step time.
+  EXPECT_GT(step_length, 0.3);
+  EXPECT_GT(flight_time, 0.05);
+  EXPECT_NEAR(stance_time + flight_time, r.final_time, 1e-9);
+  // After the re-origin the new stance toe is at x = 0 (and on the ground).
+  const int toe = loop().plant().description().point_index("toe_st");
+  const auto toe_position = loop().plant().point_position(toe, Eigen::VectorXd(r.final_state.head(s.num_coordinates)));
+  EXPECT_NEAR(toe_position[0], 0.0, 1e-12);
+  EXPECT_NEAR(toe_position[1], 0.0, 1e-9);
+  // The re-origin shifted p_h by the step length.
+  const auto& td = r.events.back();
+  const int ph = loop().description().horizontal_index;
+  EXPECT_NEAR(td.x_minus[ph] - td.x_plus[ph], step_length, 1e-12);
+}
+
+TEST_F(MabelRunning, StartingOnTheZeroDynamicsManifoldTheOutputsStayZeroThroughStance) {
+  const auto [d, x0] = start();
+  const auto e0 = loop().evaluate(d, x0, p());
+  ASSERT_LT(e0.y.cwiseAbs().maxCoeff(), 1e-12);
+  ASSERT_LT(e0.y_dot.cwiseAbs().maxCoeff(), 1e-12);
+  sim::SimulationOptions o;
+  o.rel_tol = 1e-10;
+  o.abs_tol = 1e-12;
+  o.sample_dt = 0.002;
+  const int decompression = domain(loop(), "stance_decompression");
+  const auto r = sim::simulate(loop(), d, 0.0, x0, p(),
+                               sim::StopCondition::at_event(decompression, guard(loop(), decompression, "liftoff"),
+                                                            sim::StopCondition::Side::before_reset),
+                               o);
+  ASSERT_EQ(r.stop_reason, sim::StopReason::reached_stop_event) << r.message;
+  double worst = 0.0;
+  int samples = 0;
+  for (const auto& segment : r.segments) {
+    const auto states = segment.states();
+    for (Eigen::Index k = 0; k < segment.size(); ++k) {
+      const auto e = loop().evaluate(segment.domain, states.col(k), p());
+      worst = std::max(worst, e.y.cwiseAbs().maxCoeff());
+      ++samples;
+    }
+  }
+  EXPECT_GT(samples, 50);
+  EXPECT_LT(worst, 1e-8);
+  // Not trivially: the outputs' desired values move a lot during stance.
+  const auto end = loop().evaluate(decompression, r.final_state, p());
+  EXPECT_GT(std::abs(end.theta - e0.theta), 0.3);
+}
+
+TEST_F(MabelRunning, CorrectionPolynomialsZeroTheOutputsAfterEveryTransition) {
+  sim::SimulationOptions o;
+  o.sample_dt = 0.002;
+  const auto r = one_step(o);
+  ASSERT_EQ(r.stop_reason, sim::StopReason::reached_stop_event);
+  const auto& s = loop().state_layout();
+  int hybrid_transitions = 0;
+  for (const auto& ev : r.events) {
+    if (loop().hybrid_domain(ev.domain_before) == loop().hybrid_domain(ev.domain_after)) continue;
+    ++hybrid_transitions;
+    const auto e = loop().evaluate(ev.domain_after, ev.x_plus, p());
+    // The transition leaves the nominal constraint (the hand-built gait is not hybrid invariant)…
+    EXPECT_GT(e.nominal_error.cwiseAbs().maxCoeff(), 1e-3) << loop().domain_name(ev.domain_after);
+    // …and the correction polynomial cancels it in value and rate.
+    EXPECT_LT(e.y.cwiseAbs().maxCoeff(), 1e-10) << loop().domain_name(ev.domain_after);
+    EXPECT_LT(e.y_dot.cwiseAbs().maxCoeff(), 1e-9) << loop().domain_name(ev.domain_after);
+  }
+  EXPECT_EQ(hybrid_transitions, 2);
+  // From s_e + w on, the corrected outputs are the nominal ones.
+  const double width = loop().description().correction_width;
+  int late_samples = 0;
+  for (const auto& segment : r.segments) {
+    const auto states = segment.states();
+    for (Eigen::Index k = 0; k < segment.size(); ++k) {
+      const Eigen::VectorXd x = states.col(k);
+      const auto e = loop().evaluate(segment.domain, x, p());
+      if (e.s < x[s.memory_s_entry] + width) continue;
+      ++late_samples;
+      EXPECT_EQ((e.y - e.nominal_error).cwiseAbs().maxCoeff(), 0.0);
+    }
+  }
+  EXPECT_GT(late_samples, 20);
+}
+
+TEST_F(MabelRunning, WithoutCorrectionPolynomialsTransitionsLeaveOutputErrors) {
+  hzd::ClosedLoopOptions options;
+  options.correction_polynomials = false;
+  const hzd::ClosedLoop plain(problem_->plant, loop().description(), options);
+  const auto [d, x0] = start();
+  sim::SimulationOptions o;
+  o.record_trajectory = false;
+  const auto r = sim::simulate(plain, d, 0.0, x0, p(), sim::StopCondition::at_event(flight(), touchdown()), o);
+  ASSERT_GE(r.events.size(), 2u);
+  const auto& liftoff = r.events[1];
+  const auto e = plain.evaluate(liftoff.domain_after, liftoff.x_plus, p());
+  EXPECT_GT(e.y.cwiseAbs().maxCoeff(), 1e-3);
+  EXPECT_EQ((e.y - e.nominal_error).norm(), 0.0);
+}
+
+/// States inside each domain, taken from a simulated step.
+std::vector<std::pair<int, Eigen::VectorXd>> states_in_every_domain(const hzd::ClosedLoop& loop,
+                                                                    const sim::SimulationResult& r) {
+  std::vector<std::pair<int, Eigen::VectorXd>> out;
+  std::vector<bool> seen(static_cast<size_t>(loop.num_domains()), false);
+  for (const auto& segment : r.segments) {
+    if (segment.size() < 3 || seen[static_cast<size_t>(segment.domain)]) continue;
+    seen[static_cast<size_t>(segment.domain)] = true;
+    out.emplace_back(segment.domain, segment.states().col(segment.size() / 3));
+  }
+  return out;
+}
+
+TEST_F(MabelRunning, FlowJacobiansMatchFiniteDifferencesInEveryDomain) {
+  sim::SimulationOptions o;
+  o.sample_dt = 0.01;
+  const auto r = one_step(o);
+  const auto states = states_in_every_domain(loop(), r);
+  ASSERT_EQ(states.size(), 3u);
+  for (const auto& [d, x] : states) {
+    Eigen::MatrixXd dfdx, dfdp;
+    loop().flow_jacobians(d, 0.0, x, p(), dfdx, dfdp);
+    const auto fd = hzd::testing::fd_flow(loop(), d, x, p());
+    EXPECT_LT(hzd::testing::relative_error_on_significant_entries(dfdx, fd.dfdx, 1e-6), 1e-6) << loop().domain_name(d);
+    EXPECT_LT(hzd::testing::relative_error_on_significant_entries(dfdp, fd.dfdp, 1e-6), 1e-6) << loop().domain_name(d);
+    // Parameters outside the domain's active set do not enter its flow.
+    const auto& active = loop().active_parameters(d);
+    for (int j = 0; j < loop().param_dim(); ++j)
+      if (std::find(active.begin(), active.end(), j) == active.end())
+        EXPECT_EQ(fd.dfdp.col(j).cwiseAbs().maxCoeff(), 0.0) << loop().parameter_layout().entry_name(j);
+  }
+}
+
+TEST_F(MabelRunning, GuardGradientsAndResetJacobiansMatchFiniteDifferences) {
+  sim::SimulationOptions o;
+  o.sample_dt = 0.01;
+  const auto r = one_step(o);
+  for (const auto& [d, x] : states_in_every_domain(loop(), r)) {
+    for (int g = 0; g < loop().num_guards(d); ++g) {
+      Eigen::RowVectorXd dgdx, dgdp;
+      loop().guard_gradients(d, g, 0.0, x, p(), dgdx, dgdp);
+      const auto fd = hzd::testing::fd_guard(loop(), d, g, x, p());
+      EXPECT_LT(numerics::max_relative_error(dgdx, fd.dgdx, 1e-6), 1e-6) << loop().guard_name(d, g);
+      if (fd.dgdp.size() > 0 && fd.dgdp.cwiseAbs().maxCoeff() > 0.0)
+        EXPECT_LT(numerics::max_relative_error(dgdp, fd.dgdp, 1e-6), 1e-6) << loop().guard_name(d, g);
+    }
+  }
+  ASSERT_EQ(r.events.size(), 3u);
+  for (const auto& ev : r.events) {
+    Eigen::MatrixXd dx, dp;
+    loop().reset_jacobians(ev.domain_before, ev.guard, ev.x_minus, p(), dx, dp);
+    const auto fd = hzd::testing::fd_reset(loop(), ev.domain_before, ev.guard, ev.x_minus, p());
+    EXPECT_LT(hzd::testing::relative_error_on_significant_entries(dx, fd.dx_plus_dx, 1e-6), 1e-6)
+        << loop().guard_name(ev.domain_before, ev.guard);
+    EXPECT_LT(hzd::testing::relative_error_on_significant_entries(dp, fd.dx_plus_dp, 1e-6), 1e-6)
+        << loop().guard_name(ev.domain_before, ev.guard);
+  }
+}
+
+TEST_F(MabelRunning, StepSensitivitiesMatchCentralDifferencesAcrossLiftoffAndTouchdown) {
+  const auto [d, x0] = start();
+  const auto stop = sim::StopCondition::at_event(flight(), touchdown());
+  sim::SimulationOptions options = hzd::testing::tight_options();
+  options.rel_tol = 1e-10;
+  options.abs_tol = 1e-12;
+  sim::SimulationOptions with_sensitivities = options;
+  with_sensitivities.sensitivities = true;
+  const auto exact =
+      sim::step_jacobians(loop(), d, 0.0, x0, p(), stop, with_sensitivities, sim::JacobianMethod::exact_sensitivities);
+  const auto& s = loop().state_layout();
+  const auto& layout = loop().parameter_layout();
+  // Columns: the physical initial state and the correction memory; per parameter block the
+  // entries that shape the step (one interior Bézier coefficient per output, the phase ranges,
+  // the subphase switch, every virtual-compliance value and every event parameter β).
+  std::vector<int> columns;
+  for (int k = 0; k < s.accumulator_offset; ++k) columns.push_back(k);
+  for (const auto& dc : loop().description().domains)
+    for (const auto& o : dc.outputs) columns.push_back(s.size + layout.entry("alpha." + dc.domain + "." + o.name + ".3"));
+  for (const auto& block : layout.blocks())
+    if (block.name.rfind("alpha.", 0) != 0)
+      for (int i = 0; i < block.size; ++i) columns.push_back(s.size + block.offset + i);
+  const auto check = hzd::testing::check_step_sensitivities(loop(), d, x0, p(), stop, exact, columns, options, 1e-4, 1e-4);
+  EXPECT_LT(check.worst_resolved, 1e-5) << check.worst_entry;
+  EXPECT_LE(check.worst_excess, 0.0);
+  EXPECT_GT(check.resolved, 0.5 * check.significant) << check.resolved << " of " << check.significant;
+  // The step map depends on every parameter block (none is silently ignored by the closed loop).
+  for (const auto& block : layout.blocks())
+    EXPECT_GT(exact.dxf_dp.middleCols(block.offset, block.size).cwiseAbs().maxCoeff(), 0.0) << block.name;
+}
+
+TEST_F(MabelRunning, TighteningTolerancesConvergesTheStepMap) {
+  sim::SimulationOptions loose;
+  loose.rel_tol = 1e-7;
+  loose.abs_tol = 1e-9;
+  loose.record_trajectory = false;
+  sim::SimulationOptions tight = loose;
+  tight.rel_tol = 1e-9;
+  tight.abs_tol = 1e-11;
+  const auto a = one_step(loose);
+  const auto b = one_step(tight);
+  ASSERT_TRUE(a.reached_stop() && b.reached_stop());
+  const int n2 = 2 * loop().state_layout().num_coordinates;
+  // Global error of a stiff step over ~0.5 s with three events: bounded by 10⁴ times the local
+  // tolerance on the state's scale.
+  const double scale = std::max(1.0, b.final_state.head(n2).cwiseAbs().maxCoeff());
+  const double difference = (a.final_state.head(n2) - b.final_state.head(n2)).cwiseAbs().maxCoeff();
+  EXPECT_LT(difference, 1e4 * loose.rel_tol * scale);
+  EXPECT_LT(std::abs(a.final_time - b.final_time), 1e4 * loose.rel_tol);
+  // …and the tight run is closer to an even tighter one than the loose run is.
+  sim::SimulationOptions tighter = tight;
+  tighter.rel_tol = 1e-11;
+  tighter.abs_tol = 1e-13;
+  const auto c = one_step(tighter);
+  EXPECT_LT((b.final_state.head(n2) - c.final_state.head(n2)).cwiseAbs().maxCoeff(), difference);
+}
+
+TEST_F(MabelRunning, ATorsoKickIsReportedAsAFall) {
+  auto [d, x0] = start();
+  x0[loop().state_layout().index("dq.q_Tor")] += 3.0;
+  x0 = loop().with_consistent_velocity(d, x0);  // an impulse on the torso: the toe stays put
+  sim::SimulationOptions o;
+  o.record_trajectory = false;
+  const auto r = one_step(o, &x0);
+  EXPECT_EQ(r.stop_reason, sim::StopReason::terminal_guard);
+  EXPECT_EQ(r.terminal_reason.rfind("fall:", 0), 0u) << r.terminal_reason;
+}
+
+TEST_F(MabelRunning, WithoutFeedbackAnOutputErrorGrowsIntoAFall) {
+  hzd::ControllerDescription description = loop().description();
+  description.kp = 0.0;
+  description.kd = 0.0;
+  const hzd::ClosedLoop open(problem_->plant, description);
+  auto [d, x0] = start();
+  x0[open.state_layout().index("dq.q_Tor")] += 0.3;
+  x0 = open.with_consistent_velocity(d, x0);
+  sim::SimulationOptions o;
+  o.record_trajectory = false;
+  const auto r = sim::simulate(open, d, 0.0, x0, p(), sim::StopCondition::at_event(flight(), touchdown(),
+                                                                                    sim::StopCondition::Side::after_reset, 3),
+                               o);
+  EXPECT_EQ(r.stop_reason, sim::StopReason::terminal_guard) << sim::to_string(r.stop_reason) << " " << r.message;
+  EXPECT_EQ(r.terminal_reason.rfind("fall:", 0), 0u) << r.terminal_reason;
+  // The same kick with the feedback on is survived for a step.
+  const auto fine = one_step(o, &x0);
+  EXPECT_EQ(fine.stop_reason, sim::StopReason::reached_stop_event) << fine.terminal_reason;
+}
+
+TEST_F(MabelRunning, EveryControllerHasExactFlowJacobiansAndItsOutputAcceleration) {
+  const auto [d, x0] = start();
+  // A state inside stance (away from s = 0 and the spring's hard stop), pushed off the manifold
+  // so that the feedback acts.
+  sim::SimulationOptions early;
+  early.record_trajectory = false;
+  const auto mid = sim::simulate(loop(), d, 0.0, x0, p(), sim::StopCondition::at_time(0.05), early);
+  ASSERT_EQ(mid.final_domain, d);
+  Eigen::VectorXd x = mid.final_state;
+  x[loop().state_layout().index("dq.q_Tor")] += 0.3;
+  x[loop().state_layout().index("q.q_LA_sw")] += 0.02;
+  for (const auto& kind : hzd::controller_kinds()) {
+    const auto& desc = loop().description();
+    const hzd::ClosedLoop cl(problem_->plant, desc,
+                             std::shared_ptr<const hzd::Controller>(hzd::make_controller(kind, {desc.epsilon, desc.kp, desc.kd})));
+    EXPECT_EQ(cl.controller().name(), kind);
+    Eigen::MatrixXd dfdx, dfdp;
+    cl.flow_jacobians(d, 0.0, x, p(), dfdx, dfdp);
+    const auto fd = hzd::testing::fd_flow(cl, d, x, p());
+    EXPECT_LT(hzd::testing::relative_error_on_significant_entries(dfdx, fd.dfdx, 1e-6), 1e-6) << kind;
+    EXPECT_LT(hzd::testing::relative_error_on_significant_entries(dfdp, fd.dfdp, 1e-6), 1e-6) << kind;
+    // ÿ along the closed-loop flow, by central differences of ẏ(x ± h f).
+    Eigen::VectorXd f;
+    cl.flow(d, 0.0, x, p(), f);
+    const double h = 1e-6;
+    const Eigen::VectorXd yddot =
+        (cl.evaluate(d, x + h * f, p()).y_dot - cl.evaluate(d, x - h * f, p()).y_dot) / (2 * h);
+    const auto e = cl.evaluate(d, x, p());
+    EXPECT_LT((yddot - e.y_ddot).cwiseAbs().maxCoeff(), 1e-5 * std::max(1.0, yddot.cwiseAbs().maxCoeff())) << kind;
+    const double kp = desc.kp / (desc.epsilon * desc.epsilon), kd = desc.kd / desc.epsilon;
+    const Eigen::VectorXd residual = yddot + kd * e.y_dot + kp * e.y;
+    if (cl.controller().cancels_drift())
+      EXPECT_LT(residual.cwiseAbs().maxCoeff(), 1e-4 * kp * e.y.cwiseAbs().maxCoeff() + 1e-6) << kind;
+    else
+      EXPECT_GT(residual.cwiseAbs().maxCoeff(), 1e-2) << kind << ": the PD law leaves the drift uncancelled";
+    // A step with this controller runs (it may fall: a fall is a result, never an exception).
+    sim::SimulationOptions o;
+    o.record_trajectory = false;
+    const auto r = sim::simulate(cl, d, 0.0, x0, p(), sim::StopCondition::at_event(flight(), touchdown()), o);
+    EXPECT_TRUE(r.stop_reason == sim::StopReason::reached_stop_event || r.stop_reason == sim::StopReason::terminal_guard)
+        << kind << ": " << sim::to_string(r.stop_reason) << " " << r.message;
+  }
+}
+
+TEST_F(MabelRunning, AccumulatorsIntegrateTheirIntegrands) {
+  sim::SimulationOptions o;
+  o.sample_dt = 0.0;  // every internal step
+  const auto r = one_step(o);
+  ASSERT_TRUE(r.reached_stop());
+  // ∫‖u‖² dt by the trapezoidal rule over the recorded samples, against the accumulator.
+  double integral = 0.0;
+  for (const auto& segment : r.segments) {
+    const auto states = segment.states();
+    for (Eigen::Index k = 1; k < segment.size(); ++k) {
+      const double dt = segment.time[static_cast<size_t>(k)] - segment.time[static_cast<size_t>(k - 1)];
+      const double a = loop().evaluate(segment.domain, states.col(k - 1), p()).u.squaredNorm();
+      const double b = loop().evaluate(segment.domain, states.col(k), p()).u.squaredNorm();
+      integral += 0.5 * dt * (a + b);
+    }
+  }
+  const double accumulated = r.final_state[loop().state_layout().acc_effort];
+  EXPECT_NEAR(integral, accumulated, 2e-3 * accumulated);
+  double per_actuator = 0.0;
+  for (const auto& a : loop().plant().description().actuators)
+    per_actuator += r.final_state[loop().state_layout().index("acc.effort." + a.name)];
+  EXPECT_NEAR(per_actuator, accumulated, 1e-9 * accumulated);
+}
+
+}  // namespace
