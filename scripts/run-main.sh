@@ -1,27 +1,57 @@
 #!/usr/bin/env bash
-# The main job on the default MABEL running problem. Builds gait (installing the Debian
-# dependencies if any is missing) and writes every result under out/ (or the folder given as $1).
-# Stages that exist today: the MABEL hybrid model is loaded from data/robots/mabel.toml and
-# inspected in stance at a mid-stance state (mass matrix, bias, ground force, q̈, guards,
-# post-reset state). The optimise → stability → lqr → validate → export → plot chain is added
-# stage by stage as its subcommands land (see the open issues).
-set -euo pipefail
+# The main job: the whole chain on the default MABEL running problem (problems/mabel_running.toml).
+# Builds gait (installing the Debian dependencies if any is missing), then
+#   optimize -> stability -> lqr -> stability (with the outer loop) -> validate -> simulate
+#   -> export (csv, json, c-header) -> plot (eigenvalues, phase, torques, grf, outputs, stick)
+# and writes every result under out/ (or the folder given as $1). Each stage's output is also
+# kept as a log in that folder. Exit status: 0 when every stage succeeded, else the first failing
+# stage's exit code (the stages after it still run when they have an input to work on).
+set -uo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
 out=${1:-"$here/out"}
+problem=${GAIT_PROBLEM:-"$here/problems/mabel_running.toml"}
 jobs=${GAIT_JOBS:-2}
-bash "$here/scripts/install-deps.sh"
-cmake -S "$here" -B "$here/build" -DCMAKE_BUILD_TYPE=Release > /dev/null
-cmake --build "$here/build" -j"$jobs" --target gait_cli
-gait="$here/build/bin/gait"
-robot="$here/data/robots/mabel.toml"
-mkdir -p "$out"
-"$gait" --version
 
-# Mid-stance state: stance leg near vertical with the spring compressed, swing leg tucked.
-q="3.22,6,0.5,2.89,9,0,0.04,0.1,0.93"
-dq="0.3,1,-0.5,-0.2,2,0,0.1,1.2,-0.3"
-"$gait" model inspect "$robot" --domain stance --q "$q" --dq "$dq" --u 0,0,0,0 --reset spring_stop \
-  | tee "$out/mabel_stance_inspect.txt"
-"$gait" model inspect "$robot" --domain stance --q "$q" --dq "$dq" --u 0,0,0,0 --reset spring_stop --json \
-  > "$out/mabel_stance_inspect.json"
-echo "main job: results in $out (mabel_stance_inspect.txt, mabel_stance_inspect.json)"
+bash "$here/scripts/install-deps.sh" || exit $?
+cmake -S "$here" -B "$here/build" -DCMAKE_BUILD_TYPE=Release > /dev/null || exit 70
+cmake --build "$here/build" -j"$jobs" --target gait_cli || exit 70
+gait="$here/build/bin/gait"
+mkdir -p "$out" || exit 73
+gait_file="$out/mabel_running.h5"
+
+status=0
+summary=()
+# stage NAME LOG COMMAND...: runs COMMAND, tees its stdout into LOG, records the exit code.
+stage() {
+  local name=$1 log=$2
+  shift 2
+  echo "== $name: $*"
+  "$@" | tee "$log"
+  local code=${PIPESTATUS[0]}
+  summary+=("$(printf '%-22s exit %-3s %s' "$name" "$code" "$log")")
+  if [ "$code" -ne 0 ] && [ "$status" -eq 0 ]; then status=$code; fi
+  return "$code"
+}
+
+"$gait" --version
+stage optimize "$out/optimize.txt" "$gait" optimize "$problem" -o "$gait_file"
+if [ -f "$gait_file" ]; then
+  stage stability "$out/stability.txt" "$gait" stability "$gait_file" -o "$out/eigenvalues_inner_loop.svg"
+  stage stability-json "$out/stability.json" "$gait" stability "$gait_file" --json --no-fd
+  stage lqr "$out/lqr.txt" "$gait" lqr "$gait_file"
+  stage stability-lqr "$out/stability_lqr.txt" "$gait" stability "$gait_file" --no-fd
+  stage validate "$out/validate.txt" "$gait" validate "$gait_file" --jobs "$jobs"
+  stage simulate "$out/simulate.txt" "$gait" simulate "$gait_file" --steps 10 -o "$out/trajectory.csv"
+  stage export-csv "$out/export_csv.txt" "$gait" export "$gait_file" --format csv -o "$out/mabel_running.csv"
+  stage export-json "$out/export_json.txt" "$gait" export "$gait_file" --format json -o "$out/mabel_running.json"
+  stage export-c-header "$out/export_c.txt" "$gait" export "$gait_file" --format c-header -o "$out/mabel_running_gait.h"
+  for what in eigenvalues phase torques grf outputs stick; do
+    stage "plot-$what" "$out/plot_$what.txt" "$gait" plot "$gait_file" --what "$what" -o "$out/$what.png"
+    "$gait" plot "$gait_file" --what "$what" -o "$out/$what.svg" > /dev/null || true
+  done
+fi
+
+echo
+echo "main job: results in $out"
+printf '  %s\n' "${summary[@]}"
+exit "$status"
