@@ -67,6 +67,7 @@ PeriodicOrbit find_periodic_orbit(std::shared_ptr<const hzd::ClosedLoop> closed_
   const auto& layout = closed_loop->state_layout();
   std::shared_ptr<PoincareMap> map;
   PoincareStep at_solution;
+  double scale = 1.0;
   if (options.settle_steps > 0) {
     PoincareMapOptions coarse = map_options;
     coarse.simulation.rel_tol = options.settle_rel_tol;
@@ -86,12 +87,18 @@ PeriodicOrbit find_periodic_orbit(std::shared_ptr<const hzd::ClosedLoop> closed_
   }
   for (int round = 0; round < 3; ++round) {
     map = std::make_shared<PoincareMap>(closed_loop, p, section, ref, map_options);
-    const stability::FixedPointReport report = newton(*map, map->start_point(), options.newton);
+    const Eigen::VectorXd z0 = map->start_point();
+    // The map's integration noise grows with the size of the state (MABEL's motor angles are ~20
+    // rad): tolerances are relative to max(1, ‖z‖₂).
+    scale = std::max(1.0, z0.norm());
+    stability::FixedPointOptions newton_options = options.newton;
+    newton_options.tolerance *= scale;
+    const stability::FixedPointReport report = newton(*map, z0, newton_options);
     orbit.newton_runs.push_back(report);
     orbit.newton = report;
     const bool at_noise_floor = (report.status == stability::FixedPointStatus::no_decrease ||
                                  report.status == stability::FixedPointStatus::iterations_exhausted) &&
-                                report.residual_norm <= options.noise_floor;
+                                report.residual_norm <= options.noise_floor * scale;
     if (!report.converged() && !at_noise_floor) break;
     at_solution = map->step(report.x, {}, JacobianMode::sensitivities);
     if (!at_solution.returned) break;
@@ -117,7 +124,7 @@ PeriodicOrbit find_periodic_orbit(std::shared_ptr<const hzd::ClosedLoop> closed_
   orbit.memory_coordinates = map_options.memory_coordinates;
   orbit.parameter_names = map->parameter_names();
   orbit.section_moving_parameters = map->section_moving_parameters();
-  orbit.converged = (orbit.newton.converged() || orbit.newton.residual_norm <= options.noise_floor) &&
+  orbit.converged = (orbit.newton.converged() || orbit.newton.residual_norm <= options.noise_floor * scale) &&
                     at_solution.returned && at_solution.z_next.size() == orbit.newton.x.size();
   orbit.fixed_point = orbit.newton.x;
   if (!orbit.converged) return orbit;

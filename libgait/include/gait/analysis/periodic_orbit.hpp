@@ -23,12 +23,13 @@ namespace gait::analysis {
 
 struct OrbitOptions {
   PoincareMapOptions map;
-  /// Newton on P(z) − z: ‖F‖₂ ≤ 1e−9, at most 20 steps, line search down to λ = 1/1024,
-  /// Jacobian from sensitivities.
+  /// Newton on P(z) − z: ‖F‖₂ ≤ tolerance·max(1, ‖z₀‖₂) (tolerance 1e−9), at most 20 steps,
+  /// line search down to λ = 1/1024, Jacobian from sensitivities.
   stability::FixedPointOptions newton = default_newton_options();
-  /// The map's value carries integration noise (about rel_tol·‖Φ‖, ~1e−9 for MABEL at rel_tol
-  /// 1e−12), below which Newton's line search cannot decrease ‖P(z) − z‖: a run that stops with
-  /// no_decrease or iterations_exhausted at ‖F‖₂ ≤ noise_floor counts as converged.
+  /// The map's value carries integration noise (about rel_tol·‖Φ‖·‖z‖, ~3e−8 for MABEL at
+  /// rel_tol 1e−12), below which Newton's line search cannot decrease ‖P(z) − z‖: a run that
+  /// stops with no_decrease or iterations_exhausted at ‖F‖₂ ≤ noise_floor·max(1, ‖z₀‖₂) counts
+  /// as converged.
   double noise_floor = 1e-8;
   /// A memory entry is live when max |E Φ e_j| > this × max |A| (E: local rows).
   double live_memory_tolerance = 1e-9;
