@@ -1,6 +1,7 @@
 // gait merge: gait-library shards (or single gait tables) into one library sorted by speed.
 #include <iostream>
 #include <memory>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -24,8 +25,16 @@ int run_merge(const MergeCommandOptions& options) {
   }
   const io::GaitLibrary merged = io::merge_gait_libraries(shards, names);
   io::write_gait_library(merged, options.output);
-  std::cout << "gait merge: " << merged.gaits.size() << " gaits from " << shards.size() << " shards, speeds "
-            << merged.speeds.front() << " to " << merged.speeds.back() << " m/s, written to " << options.output << "\n";
+  std::ostringstream out;
+  out.precision(12);
+  out << "gait merge: " << merged.gaits.size() << " gaits and " << merged.failures.size() << " failed speeds from "
+      << shards.size() << " shards, written to " << options.output << "\n  solved:";
+  if (merged.speeds.empty()) out << " none";
+  for (double v : merged.speeds) out << " " << v;
+  out << "\n  failed:";
+  if (merged.failures.empty()) out << " none";
+  for (const auto& f : merged.failures) out << " " << f.speed << " (" << f.status << ")";
+  std::cout << out.str() << "\n";
   return 0;
 }
 
@@ -37,8 +46,10 @@ void register_merge(CLI::App& app, Commands& commands) {
       "merge", "Merge gait-library shards into one library sorted by speed");
   command->add_option("SHARDS", options->shards, "Shard files (HDF5)")->required();
   command->add_option("-o,--output", options->output, "Library file to write (atomically)")->required();
-  command->footer("Shards are gait libraries or single gait tables with a 'speed' metric. They must share robot and\n"
-                  "problem; a speed may repeat only with an identical gait.");
+  command->footer("Shards are gait libraries (e.g. from gait sweep --shard) or single gait tables with a 'speed'\n"
+                  "metric. They must share robot and problem; a speed may repeat only with an identical gait.\n"
+                  "Failed speeds recorded by gait sweep are kept unless another shard solved them.\n"
+                  "Exit codes: 0 merged; 64 usage; 65 corrupt or conflicting shards; 66 missing shard; 73 output.");
   command->callback([options, &commands] { commands.action = [options] { return run_merge(*options); }; });
 }
 

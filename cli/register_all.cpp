@@ -12,6 +12,7 @@ void register_optimize(CLI::App& app, Commands& commands);
 void register_stability(CLI::App& app, Commands& commands);
 void register_lqr(CLI::App& app, Commands& commands);
 void register_validate(CLI::App& app, Commands& commands);
+void register_sweep(CLI::App& app, Commands& commands);
 void register_all(CLI::App& app, Commands& commands) {
   register_model(app, commands);
   register_export(app, commands);
@@ -22,6 +23,7 @@ void register_all(CLI::App& app, Commands& commands) {
   register_stability(app, commands);
   register_lqr(app, commands);
   register_validate(app, commands);
+  register_sweep(app, commands);
 }
 
 }  // namespace gait::cli

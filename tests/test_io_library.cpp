@@ -188,3 +188,85 @@ TEST(GaitLibrary, TableShardNeedsASpeedMetric) {
     EXPECT_NE(std::string(e.what()).find("nospeed.h5"), std::string::npos) << e.what();
   }
 }
+
+namespace {
+
+gait::io::FailedSpeed failure_at(double speed, const std::string& status) {
+  return {speed, status, "solver stopped at " + status + " for " + std::to_string(speed) + " m/s"};
+}
+
+// A shard in which every speed failed: only the names identify robot and problem.
+GaitLibrary failures_only(const std::vector<double>& speeds) {
+  const GaitTable reference = gait_at(1.0);
+  GaitLibrary library;
+  library.robot_name = reference.identity.robot_name;
+  library.problem_name = reference.identity.problem_name;
+  for (double v : speeds) library.failures.push_back(failure_at(v, "max_iterations"));
+  return library;
+}
+
+}  // namespace
+
+TEST(GaitLibrary, FailedSpeedsRoundTripWithAndWithoutGaits) {
+  const fs::path dir = gait::test::scratch_dir("io-library-failures");
+  GaitLibrary mixed = library_of({1.0, 1.4});
+  mixed.failures = {failure_at(0.8, "max_iterations"), failure_at(1.2, "infeasible")};
+  gait::io::write_gait_library(mixed, dir / "mixed.h5");
+  const GaitLibrary back = gait::io::read_gait_library(dir / "mixed.h5");
+  EXPECT_EQ(back.speeds, mixed.speeds);
+  ASSERT_EQ(back.failures.size(), 2u);
+  for (std::size_t i = 0; i < 2; ++i) {
+    EXPECT_EQ(back.failures[i].speed, mixed.failures[i].speed);
+    EXPECT_EQ(back.failures[i].status, mixed.failures[i].status);
+    EXPECT_EQ(back.failures[i].reason, mixed.failures[i].reason);
+  }
+  EXPECT_EQ(back.robot_name, mixed.gaits.front().identity.robot_name);
+
+  const GaitLibrary none = failures_only({2.0, 2.5});
+  gait::io::write_gait_library(none, dir / "none.h5");
+  const GaitLibrary none_back = gait::io::read_gait_library(dir / "none.h5");
+  EXPECT_TRUE(none_back.gaits.empty());
+  ASSERT_EQ(none_back.failures.size(), 2u);
+  EXPECT_EQ(none_back.failures[1].speed, 2.5);
+  EXPECT_EQ(none_back.problem_name, none.problem_name);
+  // Nothing to interpolate in a library whose every speed failed.
+  EXPECT_THROW(gait::io::interpolate_gait(none_back, 2.0), gait::ConfigError);
+}
+
+TEST(GaitLibrary, InconsistentFailureRecordsAreRejected) {
+  const fs::path dir = gait::test::scratch_dir("io-library-bad-failures");
+  GaitLibrary at_gait_speed = library_of({1.0, 1.4});
+  at_gait_speed.failures = {failure_at(1.4, "infeasible")};
+  EXPECT_THROW(gait::io::write_gait_library(at_gait_speed, dir / "x.h5"), gait::DataError);
+  GaitLibrary unsorted = failures_only({2.0, 1.5});
+  EXPECT_THROW(gait::io::write_gait_library(unsorted, dir / "x.h5"), gait::DataError);
+  GaitLibrary anonymous = failures_only({2.0});
+  anonymous.robot_name.clear();
+  EXPECT_THROW(gait::io::write_gait_library(anonymous, dir / "x.h5"), gait::DataError);
+  GaitLibrary misnamed = library_of({1.0});
+  misnamed.problem_name = "another problem";
+  EXPECT_THROW(gait::io::write_gait_library(misnamed, dir / "x.h5"), gait::DataError);
+  EXPECT_FALSE(fs::exists(dir / "x.h5"));
+}
+
+TEST(GaitLibrary, MergeJoinsFailuresAndDropsThoseSolvedElsewhere) {
+  // Shard 1 solved 1.0 and failed 1.2 and 1.6; shard 2 failed at every speed, among them 1.0
+  // (solved by shard 1) and 1.2 (failed in both: one record is kept, the first shard's).
+  GaitLibrary one = library_of({1.0, 1.4});
+  one.failures = {failure_at(1.2, "infeasible"), failure_at(1.6, "max_iterations")};
+  const GaitLibrary two = failures_only({1.0, 1.2, 1.8});
+  const GaitLibrary merged = gait::io::merge_gait_libraries({two, one}, {"two.h5", "one.h5"});
+  EXPECT_EQ(merged.speeds, (std::vector<double>{1.0, 1.4}));
+  std::vector<double> failed;
+  for (const auto& f : merged.failures) failed.push_back(f.speed);
+  EXPECT_EQ(failed, (std::vector<double>{1.2, 1.6, 1.8}));
+  EXPECT_EQ(merged.failures[0].status, "max_iterations") << "the first shard's record of 1.2 m/s";
+
+  // A failure-only shard of another robot or problem is still foreign.
+  GaitLibrary foreign = failures_only({3.0});
+  foreign.problem_name = "walking";
+  EXPECT_THROW(gait::io::merge_gait_libraries({one, foreign}, {"one.h5", "foreign.h5"}), gait::DataError);
+  foreign = failures_only({3.0});
+  foreign.robot_name = "another robot";
+  EXPECT_THROW(gait::io::merge_gait_libraries({foreign, one}, {"foreign.h5", "one.h5"}), gait::DataError);
+}

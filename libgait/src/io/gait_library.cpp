@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
+#include <optional>
 #include <sstream>
 
 #include "gait/errors.hpp"
@@ -124,12 +125,20 @@ bool same_gait(const GaitTable& a, const GaitTable& b) {
   return true;
 }
 
+std::string library_robot_name(const GaitLibrary& library) {
+  return library.gaits.empty() ? library.robot_name : library.gaits.front().identity.robot_name;
+}
+
+std::string library_problem_name(const GaitLibrary& library) {
+  return library.gaits.empty() ? library.problem_name : library.gaits.front().identity.problem_name;
+}
+
 void validate_library(const GaitLibrary& library, const std::string& context) {
-  if (library.gaits.empty()) throw DataError(context + ": a gait library needs at least one gait");
+  if (library.gaits.empty() && library.failures.empty())
+    throw DataError(context + ": a gait library needs at least one gait or recorded failure");
   if (library.speeds.size() != library.gaits.size())
     throw DataError(context + ": " + std::to_string(library.speeds.size()) + " speeds for " +
                     std::to_string(library.gaits.size()) + " gaits");
-  const GaitTable& first = library.gaits.front();
   for (std::size_t i = 0; i < library.gaits.size(); ++i) {
     const double speed = library.speeds[i];
     if (!std::isfinite(speed)) throw DataError(context + ": speed " + std::to_string(i) + " is not finite");
@@ -137,6 +146,7 @@ void validate_library(const GaitLibrary& library, const std::string& context) {
       throw DataError(context + ": speeds must be strictly increasing (" + format_speed(library.speeds[i - 1]) +
                       " then " + format_speed(speed) + ")");
     const GaitTable& gait = library.gaits[i];
+    const GaitTable& first = library.gaits.front();
     validate(gait, context + ": gait " + std::to_string(i));
     if (gait.identity.robot_name != first.identity.robot_name ||
         gait.identity.robot_file_text != first.identity.robot_file_text)
@@ -146,6 +156,24 @@ void validate_library(const GaitLibrary& library, const std::string& context) {
     if (gait.identity.problem_name != first.identity.problem_name)
       throw DataError(context + ": gait at " + format_speed(speed) + " solves problem '" +
                       gait.identity.problem_name + "', not '" + first.identity.problem_name + "'");
+  }
+  const std::string robot = library_robot_name(library), problem = library_problem_name(library);
+  if (!library.robot_name.empty() && library.robot_name != robot)
+    throw DataError(context + ": the library names robot '" + library.robot_name + "', its gaits robot '" + robot + "'");
+  if (!library.problem_name.empty() && library.problem_name != problem)
+    throw DataError(context + ": the library names problem '" + library.problem_name + "', its gaits problem '" +
+                    problem + "'");
+  if (robot.empty() || problem.empty())
+    throw DataError(context + ": a library without gaits must name its robot and problem");
+  for (std::size_t i = 0; i < library.failures.size(); ++i) {
+    const double speed = library.failures[i].speed;
+    if (!std::isfinite(speed)) throw DataError(context + ": failed speed " + std::to_string(i) + " is not finite");
+    if (i > 0 && !(speed > library.failures[i - 1].speed))
+      throw DataError(context + ": failed speeds must be strictly increasing (" +
+                      format_speed(library.failures[i - 1].speed) + " then " + format_speed(speed) + ")");
+    for (double solved : library.speeds)
+      if (same_speed(solved, speed))
+        throw DataError(context + ": " + format_speed(speed) + " is recorded both as a gait and as a failure");
   }
 }
 
@@ -165,8 +193,8 @@ void write_gait_library(const GaitLibrary& library, const std::filesystem::path&
     {
       Id group = w.create_group(root, "library");
       const Place at{group.get(), "/library"};
-      w.attr_string(at, "robot_name", library.gaits.front().identity.robot_name);
-      w.attr_string(at, "problem_name", library.gaits.front().identity.problem_name);
+      w.attr_string(at, "robot_name", library_robot_name(library));
+      w.attr_string(at, "problem_name", library_problem_name(library));
       {
         Id speeds = w.vector(at, "speeds", Eigen::Map<const Eigen::VectorXd>(
                                                library.speeds.data(), static_cast<Eigen::Index>(library.speeds.size())));
@@ -180,6 +208,21 @@ void write_gait_library(const GaitLibrary& library, const std::filesystem::path&
         const Place gait_at{gait.get(), gaits_at.child(name)};
         detail::write_table_at(w, gait_at, library.gaits[i]);
         w.attr_double(gait_at, "speed", library.speeds[i]);
+      }
+      if (!library.failures.empty()) {
+        Id failures = w.create_group(at, "failures");
+        const Place failures_at{failures.get(), "/library/failures"};
+        Eigen::VectorXd speeds(static_cast<Eigen::Index>(library.failures.size()));
+        std::vector<std::string> statuses, reasons;
+        for (std::size_t i = 0; i < library.failures.size(); ++i) {
+          speeds[static_cast<Eigen::Index>(i)] = library.failures[i].speed;
+          statuses.push_back(library.failures[i].status);
+          reasons.push_back(library.failures[i].reason);
+        }
+        Id speeds_set = w.vector(failures_at, "speeds", speeds);
+        w.attr_string(Place{speeds_set.get(), "/library/failures/speeds"}, "unit", "m/s");
+        w.attr_strings(failures_at, "statuses", statuses);
+        w.attr_strings(failures_at, "reasons", reasons);
       }
     }
     image = file.finish();
@@ -203,6 +246,22 @@ GaitLibrary read_library_at(const h5::Reader& r, const Place& root) {
     const std::string name = std::to_string(i);
     Id gait = r.open_group(gaits_at, name);
     library.gaits.push_back(detail::read_table_at(r, Place{gait.get(), gaits_at.child(name)}));
+  }
+  library.robot_name = r.attr_string(at, "robot_name");
+  library.problem_name = r.attr_string(at, "problem_name");
+  if (r.has_link(at, "failures")) {
+    Id failures = r.open_group(at, "failures");
+    const Place failures_at{failures.get(), "/library/failures"};
+    Id speeds_set = r.open_dataset(failures_at, "speeds");
+    const Eigen::VectorXd failed = r.vector(Place{speeds_set.get(), "/library/failures/speeds"});
+    const std::vector<std::string> statuses = r.attr_strings(failures_at, "statuses");
+    const std::vector<std::string> reasons = r.attr_strings(failures_at, "reasons");
+    if (statuses.size() != static_cast<std::size_t>(failed.size()) ||
+        reasons.size() != static_cast<std::size_t>(failed.size()))
+      r.fail("/library/failures", std::to_string(failed.size()) + " speeds, " + std::to_string(statuses.size()) +
+                                      " statuses and " + std::to_string(reasons.size()) + " reasons");
+    for (Eigen::Index i = 0; i < failed.size(); ++i)
+      library.failures.push_back({failed[i], statuses[static_cast<std::size_t>(i)], reasons[static_cast<std::size_t>(i)]});
   }
   validate_library(library, r.label());
   return library;
@@ -242,23 +301,39 @@ GaitLibrary merge_gait_libraries(const std::vector<GaitLibrary>& shards, const s
     const GaitTable* gait;
     std::size_t shard;
   };
+  struct Failure {
+    const FailedSpeed* failure;
+    std::size_t shard;
+  };
   std::vector<Entry> entries;
-  const GaitTable& reference = shards.front().gaits.at(0);
+  std::vector<Failure> failures;
+  // Robot files can only be compared between shards that hold gaits.
+  std::optional<std::size_t> robot_reference;
   for (std::size_t s = 0; s < shards.size(); ++s) {
     validate_library(shards[s], shard_names[s]);
-    const GaitTable& first = shards[s].gaits.front();
-    if (first.identity.robot_name != reference.identity.robot_name ||
-        first.identity.robot_file_text != reference.identity.robot_file_text)
-      throw DataError("merge: " + shard_names[s] + " is for robot '" + first.identity.robot_name + "', " +
-                      shard_names[0] + " for robot '" + reference.identity.robot_name + "' (names or robot files differ)");
-    if (first.identity.problem_name != reference.identity.problem_name)
-      throw DataError("merge: " + shard_names[s] + " solves problem '" + first.identity.problem_name + "', " +
-                      shard_names[0] + " problem '" + reference.identity.problem_name + "'");
+    if (library_robot_name(shards[s]) != library_robot_name(shards[0]))
+      throw DataError("merge: " + shard_names[s] + " is for robot '" + library_robot_name(shards[s]) + "', " +
+                      shard_names[0] + " for robot '" + library_robot_name(shards[0]) + "'");
+    if (library_problem_name(shards[s]) != library_problem_name(shards[0]))
+      throw DataError("merge: " + shard_names[s] + " solves problem '" + library_problem_name(shards[s]) + "', " +
+                      shard_names[0] + " problem '" + library_problem_name(shards[0]) + "'");
+    if (!shards[s].gaits.empty()) {
+      if (!robot_reference) robot_reference = s;
+      const std::size_t r = *robot_reference;
+      if (shards[s].gaits.front().identity.robot_file_text != shards[r].gaits.front().identity.robot_file_text)
+        throw DataError("merge: " + shard_names[s] + " and " + shard_names[r] + " are for robot '" +
+                        library_robot_name(shards[s]) + "' with different robot files");
+    }
     for (std::size_t i = 0; i < shards[s].gaits.size(); ++i)
       entries.push_back({shards[s].speeds[i], &shards[s].gaits[i], s});
+    for (const FailedSpeed& f : shards[s].failures) failures.push_back({&f, s});
   }
   std::stable_sort(entries.begin(), entries.end(), [](const Entry& a, const Entry& b) { return a.speed < b.speed; });
+  std::stable_sort(failures.begin(), failures.end(),
+                   [](const Failure& a, const Failure& b) { return a.failure->speed < b.failure->speed; });
   GaitLibrary merged;
+  merged.robot_name = library_robot_name(shards[0]);
+  merged.problem_name = library_problem_name(shards[0]);
   for (std::size_t i = 0; i < entries.size(); ++i) {
     if (!merged.speeds.empty() && same_speed(merged.speeds.back(), entries[i].speed)) {
       const Entry& previous = entries[i - 1];
@@ -271,12 +346,22 @@ GaitLibrary merge_gait_libraries(const std::vector<GaitLibrary>& shards, const s
     merged.speeds.push_back(entries[i].speed);
     merged.gaits.push_back(*entries[i].gait);
   }
+  for (const Failure& f : failures) {
+    const double speed = f.failure->speed;
+    const bool solved = std::any_of(merged.speeds.begin(), merged.speeds.end(),
+                                    [speed](double v) { return same_speed(v, speed); });
+    if (solved || (!merged.failures.empty() && same_speed(merged.failures.back().speed, speed))) continue;
+    merged.failures.push_back(*f.failure);
+  }
   validate_library(merged, "merged library");
   return merged;
 }
 
 GaitTable interpolate_gait(const GaitLibrary& library, double speed) {
   validate_library(library, "gait library");
+  if (library.gaits.empty())
+    throw ConfigError("the gait library has no gait to interpolate (all " + std::to_string(library.failures.size()) +
+                      " of its speeds failed)");
   const auto& v = library.speeds;
   if (!(speed >= v.front() && speed <= v.back()))
     throw ConfigError("speed " + format_speed(speed) + " is outside the gait library's grid [" +

@@ -4,7 +4,8 @@
 ///
 /// File layout (docs/gait-table.md, "Gait libraries"): root attributes `schema = "gait-library"`,
 /// `schema_version`; `/library/speeds` [N] (m/s, strictly increasing); `/library/gaits/<i>` for
-/// i = 0..N−1, each group laid out exactly like the root of a gait-table file.
+/// i = 0..N−1, each group laid out exactly like the root of a gait-table file; optionally
+/// `/library/failures` (grid speeds whose optimisation gave no accepted gait, see `gait sweep`).
 #include <filesystem>
 #include <string>
 #include <vector>
@@ -16,15 +17,35 @@ namespace gait::io {
 inline constexpr const char* kGaitLibrarySchema = "gait-library";
 inline constexpr int kGaitLibrarySchemaVersion = 1;
 
-/// gaits[i] is the gait at speeds[i] (m/s).
+/// A grid speed at which no accepted gait was found (the solve did not converge, a check failed,
+/// the model threw, or the worker process died). Recorded so that a sweep's gaps are visible
+/// and can be re-run; never interpolated.
+struct FailedSpeed {
+  double speed = 0.0;   ///< m/s
+  std::string status;   ///< short machine-readable cause, e.g. the solver status "max_iterations"
+  std::string reason;   ///< what went wrong, in words
+};
+
+/// gaits[i] is the gait at speeds[i] (m/s). `failures` are sorted by speed and share no speed
+/// with `speeds`. `robot_name` and `problem_name` name the library's robot and problem; they are
+/// needed when there is no gait (a shard whose every speed failed) and, when there are gaits,
+/// may be left empty (they are then taken from the first gait) or must equal the gaits' names.
 struct GaitLibrary {
   std::vector<double> speeds;
   std::vector<GaitTable> gaits;
+  std::vector<FailedSpeed> failures;
+  std::string robot_name;
+  std::string problem_name;
 };
 
-/// Checks a library: at least one gait, one speed per gait, speeds finite and strictly
+/// The robot and problem names of a library: those of its first gait, else its own fields.
+std::string library_robot_name(const GaitLibrary& library);
+std::string library_problem_name(const GaitLibrary& library);
+
+/// Checks a library: at least one gait or failure, one speed per gait, speeds finite and strictly
 /// increasing, every gait valid (validate()) and of the same robot (name and file text) and
-/// problem (name). Throws gait::DataError "<context>: <reason>".
+/// problem (name); failure speeds finite, strictly increasing and not at a gait's speed; robot
+/// and problem names known. Throws gait::DataError "<context>: <reason>".
 void validate_library(const GaitLibrary& library, const std::string& context);
 
 /// Writes atomically (see write_gait_table()). Throws gait::DataError for an invalid library,
@@ -44,6 +65,8 @@ GaitLibrary read_gait_shard(const std::filesystem::path& path);
 /// may occur in several shards only with the same gait (every field equal except the creation
 /// time; speeds within 1e-9 relative count as the same); otherwise gait::DataError naming
 /// the speed and the two shards. `shard_names` (same length as `shards`) name them in messages.
+/// Failures are joined too: a failed speed that another shard solved is dropped (a re-run
+/// filled the gap), and of several failures at one speed the first shard's is kept.
 GaitLibrary merge_gait_libraries(const std::vector<GaitLibrary>& shards,
                                  const std::vector<std::string>& shard_names);
 
@@ -53,7 +76,8 @@ GaitLibrary merge_gait_libraries(const std::vector<GaitLibrary>& shards,
 /// parameters, metrics and limits become (1 − w)·x_i + w·x_{i+1}; at a grid speed the grid gait's
 /// values are returned exactly. The result keeps identity, layout and names of gait i and drops
 /// what does not interpolate (trajectories, fixed point, Poincaré analyses, LQR, solver).
-/// Throws gait::ConfigError if `speed` lies outside [v_0, v_{N−1}] (no extrapolation), and
+/// Throws gait::ConfigError if `speed` lies outside [v_0, v_{N−1}] (no extrapolation) or the
+/// library has no gait, and
 /// gait::DataError if the two neighbours differ in structure (domains, output names, degrees,
 /// phase-variable coefficients, parameter names).
 GaitTable interpolate_gait(const GaitLibrary& library, double speed);
