@@ -135,6 +135,10 @@ struct Simulator::Impl {
   VectorXd params;
   VectorXd x_cb, xdot_cb, g_cb;
   MatrixXd dfdx_cb, dfdp_cb;
+  VectorXd jacobian_cache_x;
+  double jacobian_cache_t = 0.0;
+  int jacobian_cache_domain = -1;
+  bool jacobian_cache_valid = false;
   std::exception_ptr pending_exception;
   std::string cvodes_message;
 
@@ -154,6 +158,7 @@ struct Simulator::Impl {
     ns = n + np;
 
     x_cb.resize(n);
+    jacobian_cache_x.resize(n);
     xdot_cb.resize(n);
     dfdx_cb.resize(n, n);
     dfdp_cb.resize(n, np);
@@ -212,6 +217,22 @@ struct Simulator::Impl {
     context = nullptr;
   }
 
+  // The staggered corrector evaluates the sensitivity right-hand side once per Newton iteration
+  // at the same corrected state, and the Newton matrix is often set up at a state just used:
+  // the model Jacobians are computed once per (domain, t, x) and reused.
+  void update_flow_jacobians(double t, N_Vector y) {
+    const auto x = as_eigen(y, n);
+    if (jacobian_cache_valid && jacobian_cache_domain == domain && jacobian_cache_t == t && x == jacobian_cache_x) return;
+    jacobian_cache_valid = false;
+    jacobian_cache_x = x;
+    system->flow_jacobians(domain, t, jacobian_cache_x, params, dfdx_cb, dfdp_cb);
+    require_shape(dfdx_cb, n, n, "flow_jacobians (dfdx)");
+    require_shape(dfdp_cb, n, np, "flow_jacobians (dfdp)");
+    jacobian_cache_domain = domain;
+    jacobian_cache_t = t;
+    jacobian_cache_valid = true;
+  }
+
   // ---- C callbacks: no exception may cross into CVODES. ----
 
   static int rhs_callback(sunrealtype t, N_Vector y, N_Vector ydot, void* user_data) {
@@ -246,9 +267,7 @@ struct Simulator::Impl {
                                N_Vector, N_Vector, N_Vector) {
     auto& self = *static_cast<Impl*>(user_data);
     try {
-      self.x_cb = as_eigen(y, self.n);
-      self.system->flow_jacobians(self.domain, t, self.x_cb, self.params, self.dfdx_cb, self.dfdp_cb);
-      require_shape(self.dfdx_cb, self.n, self.n, "flow_jacobians (dfdx)");
+      self.update_flow_jacobians(t, y);
       Eigen::Map<MatrixXd>(SUNDenseMatrix_Data(jac), self.n, self.n) = self.dfdx_cb;
       return self.dfdx_cb.allFinite() ? 0 : 1;
     } catch (...) {
@@ -262,10 +281,7 @@ struct Simulator::Impl {
                                N_Vector* ySdot, void* user_data, N_Vector, N_Vector) {
     auto& self = *static_cast<Impl*>(user_data);
     try {
-      self.x_cb = as_eigen(y, self.n);
-      self.system->flow_jacobians(self.domain, t, self.x_cb, self.params, self.dfdx_cb, self.dfdp_cb);
-      require_shape(self.dfdx_cb, self.n, self.n, "flow_jacobians (dfdx)");
-      require_shape(self.dfdp_cb, self.n, self.np, "flow_jacobians (dfdp)");
+      self.update_flow_jacobians(t, y);
       for (int j = 0; j < num_sens; ++j) {
         auto sdot = as_eigen(ySdot[j], self.n);
         sdot.noalias() = self.dfdx_cb * as_eigen(yS[j], self.n);
@@ -431,6 +447,7 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
                                       const StopCondition& stop) {
   validate_run(initial_domain, t0, x0, p, stop);
   params = p;
+  jacobian_cache_valid = false;
   pending_exception = nullptr;
 
   SimulationResult result;
