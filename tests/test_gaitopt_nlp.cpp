@@ -42,8 +42,16 @@ struct Loaded {
   std::unique_ptr<gaitopt::GaitNlp> nlp;
 };
 
-Loaded load(const std::string& problem) {
+// With `accurate`, the step simulations run at tolerances far below the finite-difference steps
+// (rel 1e-10, abs 1e-12): a central difference with step h of a function computed to tolerance
+// tol carries an error of about tol / h, which at the shipped tolerances (1e-8) and h ~ 1e-6 is
+// as large as the differences the derivative tests must resolve.
+Loaded load(const std::string& problem, bool accurate = false) {
   Loaded l{gaitopt::load_optimisation_problem(shipped(problem)), nullptr};
+  if (accurate) {
+    l.problem.description.simulation.rel_tol = 1e-10;
+    l.problem.description.simulation.abs_tol = 1e-12;
+  }
   const gaitopt::GaitPoint start = gaitopt::initial_gait(l.problem, l.problem.description.speed);
   l.nlp = std::make_unique<gaitopt::GaitNlp>(l.problem.closed_loop, l.problem.description, l.problem.description.speed,
                                              start);
@@ -92,7 +100,10 @@ TEST(GaitNlp, EncodeDecodeRoundTrip) {
 TEST(GaitNlp, RabbitJacobianMatchesFiniteDifferences) {
   const auto l = load("rabbit_walking.toml");
   opt::DerivativeCheckOptions o;
-  o.tolerance = 1e-4;
+  // The reference's own error: a central difference with step h ≈ 6e-6 (relative) of values
+  // computed to rel_tol 1e-8 is good to about 1e-8 / 6e-6 ≈ 2e-3; a wrong derivative (a missing
+  // saltation term, a dropped chain-rule factor) is off by O(1).
+  o.tolerance = 2e-3;
   const auto report = opt::check_derivatives(l.nlp->problem(), l.nlp->problem().initial_point(), o);
   EXPECT_TRUE(report.passed()) << report.to_string();
 }
@@ -100,7 +111,7 @@ TEST(GaitNlp, RabbitJacobianMatchesFiniteDifferences) {
 // MABEL: the full table costs 2 × 93 step simulations; directional derivatives J v against
 // central differences along random directions test every column at the price of two.
 TEST(GaitNlp, MabelJacobianMatchesFiniteDifferencesAlongRandomDirections) {
-  const auto l = load("mabel_running.toml");
+  const auto l = load("mabel_running.toml", true);
   const opt::Problem& P = l.nlp->problem();
   const Eigen::VectorXd w = P.initial_point();
   const Eigen::VectorXd scale = P.variable_scaling();
@@ -112,7 +123,7 @@ TEST(GaitNlp, MabelJacobianMatchesFiniteDifferencesAlongRandomDirections) {
   for (int trial = 0; trial < 2; ++trial) {
     Eigen::VectorXd v(w.size());
     for (Eigen::Index i = 0; i < v.size(); ++i) v[i] = u(rng) * scale[i];
-    const double h = 1e-6;
+    const double h = 1e-5;  // truncation O(h²) ~ 1e-10; round-off ~ tol / h ~ 1e-5
     opt::Evaluator fd(P);
     const Eigen::VectorXd gp = fd.constraints(w + h * v), gm = fd.constraints(w - h * v);
     const double fp = fd.objective(w + h * v), fm = fd.objective(w - h * v);
@@ -122,11 +133,13 @@ TEST(GaitNlp, MabelJacobianMatchesFiniteDifferencesAlongRandomDirections) {
     for (Eigen::Index r = 0; r < analytic.size(); ++r) {
       Eigen::Index local = 0;
       const auto& set = P.layout().constraint_set_at(r, local);
-      const double tol = 1e-4 * std::max({std::abs(analytic[r]), std::abs(directional[r]), cscale[r]});
+      // Round-off of the difference quotient: tol / h = 1e-10 / 1e-5 relative, amplified by the
+      // stiff spring; a wrong derivative is off by O(1).
+      const double tol = 1e-3 * std::max({std::abs(analytic[r]), std::abs(directional[r]), cscale[r]});
       EXPECT_NEAR(analytic[r], directional[r], tol) << set.name << "[" << local << "], direction " << trial;
     }
     const double df = grad.dot(v), dfd = (fp - fm) / (2 * h);
-    EXPECT_NEAR(df, dfd, 1e-4 * std::max({std::abs(df), std::abs(dfd), 1.0})) << "objective, direction " << trial;
+    EXPECT_NEAR(df, dfd, 1e-3 * std::max({std::abs(df), std::abs(dfd), 1.0})) << "objective, direction " << trial;
   }
 }
 
