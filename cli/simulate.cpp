@@ -3,11 +3,13 @@
 
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <limits>
 #include <map>
 #include <memory>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -15,6 +17,7 @@
 #include "gait/errors.hpp"
 #include "gait/hzd/problem.hpp"
 #include "gait/io/atomic_file.hpp"
+#include "gait/io/gait_table.hpp"
 #include "gait/io/hdf5.hpp"
 #include "gait/sim/simulate.hpp"
 
@@ -52,7 +55,7 @@ void apply_perturbations(const std::vector<std::string>& items, const hzd::Close
   for (const auto& item : items) {
     const auto eq = item.find('=');
     if (eq == std::string::npos || eq == 0)
-      throw ConfigError("--perturb '" + item + "': expected NAME=VALUE (e.g. dq.q_Tor=0.3 or beta.torso_offset=0.02)");
+      throw Error(ExitCode::usage, "--perturb '" + item + "': expected NAME=VALUE (e.g. dq.q_Tor=0.3 or beta.torso_offset=0.02)");
     const std::string name = item.substr(0, eq);
     double value = 0.0;
     try {
@@ -60,19 +63,68 @@ void apply_perturbations(const std::vector<std::string>& items, const hzd::Close
       value = std::stod(item.substr(eq + 1), &used);
       if (used != item.size() - eq - 1) throw std::invalid_argument("trailing characters");
     } catch (const std::exception&) {
-      throw ConfigError("--perturb '" + item + "': '" + item.substr(eq + 1) + "' is not a number");
+      throw Error(ExitCode::usage, "--perturb '" + item + "': '" + item.substr(eq + 1) + "' is not a number");
     }
     if (const auto i = loop.parameter_layout().find_entry(name)) {
       p[*i] += value;
     } else if (const auto j = loop.state_layout().find(name)) {
       x0[*j] += value;
     } else {
-      throw ConfigError("--perturb '" + item + "': '" + name +
+      throw Error(ExitCode::usage, "--perturb '" + item + "': '" + name +
                         "' is neither a parameter (alpha.<domain>.<output>.<k>, theta.<domain>.plus, "
                         "vc.<subphase>.<input>.stiffness, beta.<name>, ...) nor a state entry (q.<coordinate>, "
                         "dq.<coordinate>)");
     }
   }
+}
+
+bool is_gait_table(const std::string& path) {
+  const std::string ext = std::filesystem::path(path).extension().string();
+  return ext == ".h5" || ext == ".hdf5";
+}
+
+std::string read_text(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw NoInputError(path + ": cannot be opened for reading");
+  std::ostringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+/// The closed-loop domain a step starts in: the one entered through the re-origin guard.
+int step_start_domain(const hzd::ClosedLoop& loop) {
+  for (int d = 0; d < loop.num_domains(); ++d) {
+    const int g = loop.guard_index(d, loop.description().re_origin_guard);
+    if (g >= 0) return loop.transition(d, g).next_domain;
+  }
+  throw ConfigError("no domain has the re-origin guard '" + loop.description().re_origin_guard + "'");
+}
+
+/// The gait of a gait table (as written by gait optimize, or by gait simulate -o *.h5): every
+/// parameter as "p.<entry>" and the state at the start of the step as
+/// "start.<domain>.q.<coordinate>" / ".dq.<coordinate>" in the domain entered at re-origin.
+std::pair<int, Eigen::VectorXd> gait_from_table(const io::GaitTable& table, const std::string& path,
+                                                const hzd::ClosedLoop& loop, Eigen::VectorXd& p) {
+  auto value = [&](const std::string& name) {
+    const Eigen::Index i = table.parameters.find(name);
+    if (i < 0)
+      throw DataError(path + ": the gait table has no parameter '" + name +
+                      "' (simulate a table written by gait optimize or gait simulate -o for this problem)");
+    return table.parameters.values[i];
+  };
+  const auto& layout = loop.parameter_layout();
+  p.resize(layout.size());
+  for (int i = 0; i < layout.size(); ++i) p[i] = value("p." + layout.entry_name(i));
+  const int domain = step_start_domain(loop);
+  const auto& robot = loop.plant().description();
+  const int n = robot.num_coordinates();
+  Eigen::VectorXd q(n), dq(n);
+  const std::string prefix = "start." + loop.domain_name(domain) + ".";
+  for (int j = 0; j < n; ++j) {
+    q[j] = value(prefix + "q." + robot.coordinates[static_cast<size_t>(j)].name);
+    dq[j] = value(prefix + "dq." + robot.coordinates[static_cast<size_t>(j)].name);
+  }
+  return {domain, loop.make_state(domain, q, dq, p)};
 }
 
 void write_csv(const std::string& path, const hzd::ClosedLoop& loop, const sim::SimulationResult& result) {
@@ -107,7 +159,11 @@ void write_csv(const std::string& path, const hzd::ClosedLoop& loop, const sim::
 }
 
 /// A gait table holding the gait and the simulated trajectory segments (docs/gait-table.md).
-void write_hdf5(const std::string& path, const hzd::Problem& problem, const Eigen::VectorXd& p,
+/// Besides the trajectories it embeds the problem and robot texts, every parameter ("p.<entry>")
+/// and the state at the start of each phase of the first step ("start.<domain>.q.<c>", ...), so
+/// that gait simulate (and gait optimize --init) can read the gait back.
+void write_hdf5(const std::string& path, const hzd::Problem& problem, const std::string& problem_text,
+                const std::string& robot_text, const Eigen::VectorXd& p, int initial_domain, const Eigen::VectorXd& x0,
                 const sim::SimulationResult& result, const std::map<std::string, double>& metrics) {
   const hzd::ClosedLoop& loop = *problem.closed_loop;
   const auto& robot = loop.plant().description();
@@ -115,7 +171,32 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const Eige
   io::GaitTable table;
   table.identity.robot_name = robot.name;
   table.identity.problem_name = std::filesystem::path(problem.file).stem().string();
+  table.identity.problem_file_text = problem_text;
+  table.identity.robot_file_text = robot_text;
   table.identity.created = io::utc_timestamp();
+  const auto& layout = loop.parameter_layout();
+  for (int i = 0; i < layout.size(); ++i) table.parameters.add("p." + layout.entry_name(i), p[i], "");
+  {
+    std::set<int> written;
+    auto add_start = [&](int domain, const Eigen::VectorXd& x) {
+      if (!written.insert(domain).second) return;
+      for (int j = 0; j < n; ++j) {
+        const auto& c = robot.coordinates[static_cast<size_t>(j)].name;
+        const std::string unit = c.rfind("p_", 0) == 0 ? "m" : "rad";
+        table.parameters.add("start." + loop.domain_name(domain) + ".q." + c, x[j], unit);
+        table.parameters.add("start." + loop.domain_name(domain) + ".dq." + c, x[n + j], unit + "/s");
+      }
+    };
+    add_start(initial_domain, x0);
+    for (const auto& e : result.events) {
+      if (e.domain_after < 0) break;
+      add_start(e.domain_after, e.x_plus);
+      if (loop.guard_name(e.domain_before, e.guard) == loop.description().re_origin_guard) break;
+    }
+  }
+  if (const auto* beta = layout.find_block("beta"))
+    for (int i = 0; i < beta->size; ++i)
+      table.event_parameters.add(beta->entry_names[static_cast<size_t>(i)].substr(5), p[beta->offset + i], "");
   for (const auto& c : robot.coordinates) {
     table.layout.coordinate_names.push_back(c.name);
     table.layout.coordinate_units.push_back(c.name.rfind("p_", 0) == 0 ? "m" : "rad");
@@ -161,9 +242,24 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const Eige
 }
 
 int run_simulate(const SimulateOptions& o) {
+  if (!o.output.empty()) {
+    const std::string ext = std::filesystem::path(o.output).extension().string();
+    if (ext != ".csv" && ext != ".h5" && ext != ".hdf5")
+      throw Error(ExitCode::usage, "-o " + o.output + ": the extension must be .csv, .h5 or .hdf5");
+  }
   hzd::ClosedLoopOptions loop_options;
   if (o.no_correction) loop_options.correction_polynomials = false;
-  hzd::Problem problem = hzd::load_problem(o.input, loop_options);
+  const bool from_table = is_gait_table(o.input);
+  std::optional<io::GaitTable> table;
+  if (from_table) {
+    if (!std::filesystem::exists(o.input)) throw NoInputError(o.input + ": no such file");
+    table = io::read_gait_table(o.input);
+  }
+  hzd::Problem problem = from_table ? hzd::load_problem_from_text(table->identity.problem_file_text,
+                                                                  table->identity.robot_file_text, o.input, loop_options)
+                                    : hzd::load_problem(o.input, loop_options);
+  const std::string problem_text = from_table ? table->identity.problem_file_text : read_text(problem.file);
+  const std::string robot_text = from_table ? table->identity.robot_file_text : read_text(problem.robot_file);
   if (!o.controller.empty()) {
     const auto& d = problem.closed_loop->description();
     auto controller = std::shared_ptr<const hzd::Controller>(hzd::make_controller(o.controller, {d.epsilon, d.kp, d.kd}));
@@ -171,10 +267,11 @@ int run_simulate(const SimulateOptions& o) {
   }
   const hzd::ClosedLoop& loop = *problem.closed_loop;
   Eigen::VectorXd p = problem.gait.parameters;
-  auto [domain, x0] = hzd::initial_state(loop, problem.gait);
+  auto [domain, x0] = from_table ? gait_from_table(*table, o.input, loop, p) : hzd::initial_state(loop, problem.gait);
   apply_perturbations(o.perturb, loop, p, x0);
   // A velocity perturbation is an impulse: keep the contacts of the initial domain.
   x0 = loop.with_consistent_velocity(domain, x0);
+  const Eigen::VectorXd x0_simulated = x0;
 
   // The step ends at the re-origin guard (touchdown).
   int stop_domain = -1, stop_guard = -1;
@@ -233,9 +330,9 @@ int run_simulate(const SimulateOptions& o) {
     if (ext == ".csv")
       write_csv(o.output, loop, result);
     else if (ext == ".h5" || ext == ".hdf5")
-      write_hdf5(o.output, problem, p, result, metrics);
+      write_hdf5(o.output, problem, problem_text, robot_text, p, domain, x0_simulated, result, metrics);
     else
-      throw ConfigError("-o " + o.output + ": the extension must be .csv, .h5 or .hdf5");
+      throw Error(ExitCode::usage, "-o " + o.output + ": the extension must be .csv, .h5 or .hdf5");
   }
 
   if (o.json) {
@@ -284,7 +381,9 @@ int run_simulate(const SimulateOptions& o) {
 void register_simulate(CLI::App& app, Commands& commands) {
   auto options = std::make_shared<SimulateOptions>();
   CLI::App* sub = app.add_subcommand("simulate", "Simulate a gait in closed loop for a number of steps");
-  sub->add_option("PROBLEM_OR_GAIT", options->input, "Problem file or gait file (TOML)")->required();
+  sub->add_option("GAIT_OR_PROBLEM", options->input,
+                  "Problem file or gait file (TOML), or a gait table (.h5) written by gait optimize or gait simulate -o")
+      ->required();
   sub->add_option("-n,--steps", options->steps, "Steps (touchdowns) to simulate")->check(CLI::PositiveNumber);
   sub->add_option("-p,--perturb", options->perturb,
                   "NAME=VALUE added to a parameter (e.g. beta.torso_offset) or a state entry (e.g. dq.q_Tor)");

@@ -1,6 +1,10 @@
 #include "gait/hzd/problem.hpp"
 
+#include <cstdlib>
 #include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <vector>
 
 #include "gait/errors.hpp"
 #include "problem_reader.hpp"
@@ -71,6 +75,78 @@ Problem load_problem(const std::string& path, const ClosedLoopOptions& options) 
   }
   problem.gait = load_gait(problem.gait_file, gait_section, *problem.closed_loop);
   return problem;
+}
+
+namespace {
+
+/// A private temporary directory, removed with everything in it when this goes out of scope.
+class TemporaryDirectory {
+ public:
+  TemporaryDirectory() {
+    std::string pattern = (std::filesystem::temp_directory_path() / "gait-embedded-XXXXXX").string();
+    std::vector<char> buffer(pattern.begin(), pattern.end());
+    buffer.push_back('\0');
+    if (mkdtemp(buffer.data()) == nullptr)
+      throw OutputError(ExitCode::cant_create, "cannot create a temporary directory for an embedded problem");
+    path_ = buffer.data();
+  }
+  ~TemporaryDirectory() {
+    std::error_code ec;
+    std::filesystem::remove_all(path_, ec);
+  }
+  TemporaryDirectory(const TemporaryDirectory&) = delete;
+  TemporaryDirectory& operator=(const TemporaryDirectory&) = delete;
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+};
+
+void write_file(const std::filesystem::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+  if (!out) throw OutputError(ExitCode::io_error, path.string() + ": cannot write the embedded file");
+}
+
+}  // namespace
+
+Problem load_problem_from_text(const std::string& problem_text, const std::string& robot_text,
+                               const std::string& label, const ClosedLoopOptions& options) {
+  if (problem_text.empty()) throw DataError(label + ": no embedded problem file");
+  if (robot_text.empty()) throw DataError(label + ": no embedded robot file");
+  // The loaders read files by path (and resolve the robot relative to the problem): give them a
+  // private copy with the problem's robot key pointing at the embedded robot.
+  const TemporaryDirectory directory;
+  const std::filesystem::path robot_file = directory.path() / "robot.toml";
+  const std::filesystem::path problem_file = directory.path() / "problem.toml";
+  write_file(robot_file, robot_text);
+  toml::table root;
+  try {
+    root = toml::parse(problem_text, label);
+  } catch (const toml::parse_error& e) {
+    throw DataError(robot::detail::format_error(label, e.source().begin.line, "",
+                                                "TOML syntax error in the embedded problem: " + std::string(e.description())));
+  }
+  toml::table* robot_section = root["robot"].as_table();
+  if (robot_section == nullptr) throw DataError(label + ": the embedded problem has no [robot] section");
+  robot_section->insert_or_assign("file", robot_file.string());
+  std::ostringstream text;
+  text << root << "\n";
+  write_file(problem_file, text.str());
+  try {
+    Problem problem = load_problem(problem_file.string(), options);
+    problem.file = label;
+    problem.gait_file = label;
+    problem.robot_file = label + " (embedded robot file)";
+    return problem;
+  } catch (const Error& e) {
+    std::string what = e.what();
+    for (const auto& [path, name] : {std::pair{problem_file.string(), std::string("embedded problem")},
+                                     std::pair{robot_file.string(), std::string("embedded robot file")}})
+      for (size_t at = what.find(path); at != std::string::npos; at = what.find(path, at + name.size()))
+        what.replace(at, path.size(), name);
+    throw Error(e.code(), label + ": " + what);
+  }
 }
 
 }  // namespace gait::hzd

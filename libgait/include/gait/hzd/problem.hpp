@@ -33,4 +33,12 @@ struct Problem {
 /// the controller does not fit the robot.
 Problem load_problem(const std::string& path, const ClosedLoopOptions& options = {});
 
+/// The same from the verbatim texts of a problem file and of its robot file, as a gait table
+/// embeds them (gait/io/gait_table.hpp, Identity): the problem's [robot] file is the given robot
+/// text. `label` (e.g. the gait table's path) names the source in Problem::file and in error
+/// messages. Throws gait::DataError for empty texts and as load_problem() otherwise (same exit
+/// codes, messages prefixed by the label).
+Problem load_problem_from_text(const std::string& problem_text, const std::string& robot_text,
+                               const std::string& label, const ClosedLoopOptions& options = {});
+
 }  // namespace gait::hzd

@@ -1,0 +1,95 @@
+#!/usr/bin/env bash
+# gait simulate: summary (human-readable and JSON with the documented keys, checked against each
+# other), perturbations, trajectory files (.csv, .h5) and the round trip through a gait table,
+# falls, and the exit codes. Run by CTest as
+#   bash simulate.sh GAIT_EXE SOURCE_DIR BINARY_DIR
+set -u
+gait="$1"
+src="$2"
+fail() { echo "FAIL: $*"; exit 1; }
+problem="$src/problems/mabel_running.toml"
+work=$(mktemp -d)
+trap 'rm -rf "$work"' EXIT
+
+human=$("$gait" simulate "$problem" --steps 2) || fail "simulate exited $?"
+grep -q "steps completed   2 of 2" <<<"$human" || fail "human-readable summary: $human"
+grep -q "stopped           reached_stop_event" <<<"$human" || fail "human-readable stop reason: $human"
+
+json=$("$gait" simulate "$problem" --steps 2 --json -o "$work/run.csv") || fail "simulate --json exited $?"
+kicked=$("$gait" simulate "$problem" --steps 2 --json --perturb dq.q_Tor=0.3 beta.torso_offset=0.01) \
+  || fail "simulate --perturb exited $?"
+"$gait" simulate "$problem" --steps 2 --json -o "$work/run.h5" >/dev/null || fail "simulate -o run.h5 exited $?"
+[ -s "$work/run.csv" ] || fail "no CSV written"
+[ -s "$work/run.h5" ] || fail "no HDF5 written"
+again=$("$gait" simulate "$work/run.h5" --steps 2 --json) || fail "simulating the gait table exited $?"
+"$gait" simulate "$problem" --perturb dq.q_Tor=-3 --json >"$work/fall.json"; rc=$?
+[ $rc -eq 1 ] || fail "a fall should exit 1, got $rc"
+
+if command -v python3 >/dev/null 2>&1; then
+  python3 - "$json" "$kicked" "$again" "$work/fall.json" "$work/run.csv" <<'PY' || fail "JSON/CSV checks"
+import csv, json, math, sys
+o, kicked, again = (json.loads(a) for a in sys.argv[1:4])
+fall = json.load(open(sys.argv[4]))
+keys = ["input", "controller", "correction_polynomials", "steps_requested", "steps_completed", "completed",
+        "stop_reason", "terminal_reason", "message", "final_time", "final_domain", "events", "average_speed",
+        "mean_step_length", "mean_step_time", "step_lengths", "step_times", "time_fractions", "effort", "output"]
+for k in keys:
+    assert k in o, "missing key " + k
+assert o["completed"] and o["steps_completed"] == 2 and o["stop_reason"] == "reached_stop_event", o
+assert len(o["step_lengths"]) == 2 and len(o["step_times"]) == 2
+# The summary numbers follow from each other: the run ends at the second touchdown.
+T, L = o["final_time"], sum(o["step_lengths"])
+assert abs(sum(o["step_times"]) - T) < 1e-9 * T, (o["step_times"], T)
+assert abs(o["average_speed"] * T - L) < 1e-9 * L
+assert abs(o["mean_step_length"] * 2 - L) < 1e-9 * L
+assert abs(sum(o["time_fractions"].values()) - 1.0) < 1e-9
+assert 0.5 < o["time_fractions"]["stance"] < 0.9, o["time_fractions"]
+assert o["events"] == 6, o["events"]  # per step: subphase switch, liftoff, touchdown
+assert o["effort"] > 0
+# A perturbation changes the run; the gait table reproduces it.
+assert abs(kicked["average_speed"] - o["average_speed"]) > 1e-4
+assert again["completed"] and abs(again["average_speed"] - o["average_speed"]) < 1e-6 * o["average_speed"], again
+assert abs(again["final_time"] - T) < 1e-6
+# A backward torso kick is a fall, reported as a result.
+assert not fall["completed"] and fall["stop_reason"] == "terminal_guard", fall
+assert fall["terminal_reason"].startswith("fall:"), fall["terminal_reason"]
+# The CSV: time, domain, the state and the output channels; time never decreases.
+rows = list(csv.reader(open(sys.argv[5])))
+header, data = rows[0], rows[1:]
+assert header[:3] == ["t", "domain", "q.q_LA_st"], header[:3]
+assert "u.u_LA_st" in header and "lambda.toe_st.z" in header
+assert len(data) > 100
+t = [float(r[0]) for r in data]
+assert all(b >= a for a, b in zip(t, t[1:])) and abs(t[-1] - T) < 1e-9
+assert {r[1] for r in data} == {"stance_compression", "stance_decompression", "flight"}
+PY
+else
+  echo "note: python3 not found, JSON checks skipped"
+  grep -q '"steps_completed": 2' <<<"$json" || fail "JSON: $json"
+fi
+
+# Exit codes: 64 bad option or perturbation, 66 missing file, 65 bad problem or gait table.
+"$gait" simulate "$problem" --bogus >/dev/null 2>&1; rc=$?
+[ $rc -eq 64 ] || fail "unknown option: expected 64, got $rc"
+"$gait" simulate "$problem" --steps 0 >/dev/null 2>&1; rc=$?
+[ $rc -eq 64 ] || fail "--steps 0: expected 64, got $rc"
+"$gait" simulate "$problem" --perturb no_such_entry=1 >/dev/null 2>&1; rc=$?
+[ $rc -eq 64 ] || fail "unknown perturbation: expected 64, got $rc"
+"$gait" simulate "$problem" --perturb dq.q_Tor=fast >/dev/null 2>&1; rc=$?
+[ $rc -eq 64 ] || fail "perturbation value: expected 64, got $rc"
+"$gait" simulate "$src/problems/no_such_problem.toml" >/dev/null 2>&1; rc=$?
+[ $rc -eq 66 ] || fail "missing problem: expected 66, got $rc"
+"$gait" simulate "$work/no_such_gait.h5" >/dev/null 2>&1; rc=$?
+[ $rc -eq 66 ] || fail "missing gait table: expected 66, got $rc"
+mkdir -p "$work/problems"
+sed 's/^epsilon = 0.05 .*/epsilon = "fast"/' "$problem" >"$work/problems/bad.toml"
+sed -i "s|^file = \"../data/robots/mabel.toml\"|file = \"$src/data/robots/mabel.toml\"|" "$work/problems/bad.toml"
+err=$("$gait" simulate "$work/problems/bad.toml" 2>&1 >/dev/null); rc=$?
+[ $rc -eq 65 ] || fail "bad problem: expected 65, got $rc ($err)"
+grep -q "epsilon" <<<"$err" || fail "bad problem: the message does not name the key: $err"
+echo "not HDF5" >"$work/bad.h5"
+"$gait" simulate "$work/bad.h5" >/dev/null 2>&1; rc=$?
+[ $rc -eq 65 ] || fail "bad gait table: expected 65, got $rc"
+"$gait" simulate "$problem" -o "$work/run.txt" >/dev/null 2>&1; rc=$?
+[ $rc -eq 64 ] || fail "bad output extension: expected 64, got $rc"
+echo "ok"
