@@ -1,5 +1,5 @@
 // gait lqr: design the event-based outer loop Gamma^beta by discrete LQR and store it in the gait
-// file (docs/stability-pipeline.md).
+// file (docs/stability.md).
 #include <nlohmann/json.hpp>
 
 #include <filesystem>
@@ -25,6 +25,7 @@ struct LqrOptions {
   std::string section;
   std::vector<double> Q, R;
   std::vector<std::string> parameters;
+  std::string campaign;
   bool json = false;
 };
 
@@ -38,8 +39,8 @@ int run_lqr(const LqrOptions& o) {
     }
     output = o.input;
   }
-  const std::string section =
-      analysis::canonical_section_name(o.section.empty() ? source.settings.stability.section : o.section);
+  analysis::apply_campaign(source, o.campaign);
+  const std::string section = analysis::gait_section(source, o.section);
   analysis::OrbitOptions options;
   const analysis::PeriodicOrbit orbit = analysis::find_gait_orbit(source, section, options);
   if (!orbit.converged) {
@@ -101,13 +102,15 @@ void register_lqr(CLI::App& app, Commands& commands) {
   CLI::App* command = app.add_subcommand("lqr", "Design the event-based outer loop Gamma^beta (discrete LQR) and store it");
   command->add_option("GAIT", options->input, "Gait table (HDF5) or problem/gait file (TOML)")->required();
   command->add_option("-o,--output", options->output, "Gait table to write (default: rewrite GAIT; required for TOML)");
-  command->add_option("-s,--section", options->section, "Poincaré section: sc_sd (default), touchdown, mid_flight");
+  command->add_option("-s,--section", options->section, "Poincaré section: sc_sd, touchdown, mid_flight (default: sc_sd if the gait has subphases, else touchdown)");
   command->add_option("--Q", options->Q, "State weight: one value (x identity) or the diagonal, comma-separated")
       ->delimiter(',');
   command->add_option("--R", options->R, "Input weight: one value (x identity) or the diagonal, comma-separated")
       ->delimiter(',');
   command->add_option("-p,--parameters", options->parameters, "Event parameters used (default all), comma-separated")
       ->delimiter(',');
+  command->add_option("-c,--campaign", options->campaign,
+                      "Campaign file whose [stability] and [outer_loop] sections replace the gait's");
   command->add_flag("-j,--json", options->json, "Print the design as JSON");
   command->footer("beta[k] = K xi[k], xi = (z - z*, remembered beta); closed loop A + B K; the gait file is rewritten\n"
                   "atomically with the fixed point, the Poincaré Jacobians and the design.");

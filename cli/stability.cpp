@@ -1,5 +1,5 @@
 // gait stability: periodic orbit, Poincaré-map eigenvalues without and with the outer loops
-// (docs/stability-pipeline.md).
+// (docs/stability.md).
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -24,6 +24,7 @@ struct StabilityOptions {
   std::string section;
   bool json = false;
   std::string figure;
+  std::string campaign;
   bool no_fd = false;
 };
 
@@ -76,9 +77,9 @@ plot::Series eigen_series(const std::string& label, const stability::EigenvalueR
 
 int run_stability(const StabilityOptions& o) {
   if (!o.figure.empty()) plot::image_format_for(o.figure);  // refuse a bad extension before any work
-  const analysis::GaitSource source = analysis::load_gait_source(o.input);
-  const std::string section =
-      analysis::canonical_section_name(o.section.empty() ? source.settings.stability.section : o.section);
+  analysis::GaitSource source = analysis::load_gait_source(o.input);
+  analysis::apply_campaign(source, o.campaign);
+  const std::string section = analysis::gait_section(source, o.section);
   analysis::OrbitOptions options;
   options.finite_differences = !o.no_fd;
   const analysis::PeriodicOrbit orbit = analysis::find_gait_orbit(source, section, options);
@@ -212,9 +213,11 @@ void register_stability(CLI::App& app, Commands& commands) {
   auto options = std::make_shared<StabilityOptions>();
   CLI::App* command = app.add_subcommand("stability", "Periodic orbit and Poincaré-map eigenvalues of a gait");
   command->add_option("GAIT", options->input, "Gait table (HDF5) or problem/gait file (TOML)")->required();
-  command->add_option("-s,--section", options->section, "Poincaré section: sc_sd (default), touchdown, mid_flight");
-  command->add_flag("-j,--json", options->json, "Print the report as JSON (keys in docs/stability-pipeline.md)");
+  command->add_option("-s,--section", options->section, "Poincaré section: sc_sd, touchdown, mid_flight (default: sc_sd if the gait has subphases, else touchdown)");
+  command->add_flag("-j,--json", options->json, "Print the report as JSON (keys in docs/stability.md)");
   command->add_option("-o,--output", options->figure, "Eigenvalue figure against the unit circle, .svg or .png");
+  command->add_option("-c,--campaign", options->campaign,
+                      "Campaign file whose [stability] and [outer_loop] sections replace the gait's (e.g. Gamma^gamma gains)");
   command->add_flag("--no-fd", options->no_fd, "Skip the finite-difference check of the Jacobians (faster)");
   command->footer("Fixed point by Newton on the sensitivity Jacobian, eigenvalues without outer loop, with Gamma^beta\n"
                   "and with Gamma^beta and Gamma^gamma. Exit 1 if no periodic orbit is found.");

@@ -1,5 +1,5 @@
 // gait validate: closed-loop validation campaign of a gait with and without its outer loops
-// (docs/stability-pipeline.md).
+// (docs/stability.md).
 #include <nlohmann/json.hpp>
 
 #include <cmath>
@@ -31,38 +31,41 @@ struct ValidateOptions {
 nlohmann::json number_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
 
 int run_validate(const ValidateOptions& o) {
-  const analysis::GaitSource source = analysis::load_gait_source(o.input);
+  analysis::GaitSource source = analysis::load_gait_source(o.input);
+  analysis::apply_campaign(source, o.campaign);
   analysis::ValidationSettings settings = source.settings.validation;
-  bool has_cases = source.settings.has_validation_cases;
-  if (!o.campaign.empty()) settings = analysis::load_campaign(o.campaign, &has_cases);
   if (o.steps > 0) settings.steps = o.steps;
   if (!o.configurations.empty()) {
     settings.configurations.clear();
     for (const auto& c : o.configurations) settings.configurations.push_back(analysis::parse_loop_configuration(c));
   }
-  if (!has_cases) settings.cases = analysis::default_validation_cases(*source.problem.closed_loop);
   const int jobs = o.jobs > 0 ? o.jobs : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
 
-  const std::string section = source.settings.stability.section;
+  const std::string section = analysis::gait_section(source);
   analysis::OrbitOptions options;
   options.finite_differences = false;
+  options.restricted_map = false;
   const analysis::PeriodicOrbit orbit = analysis::find_gait_orbit(source, section, options);
   if (!orbit.converged) {
     std::cerr << "gait validate: no periodic orbit on section " << section << ": " << orbit.newton.message << "\n";
     return static_cast<int>(ExitCode::failure);
   }
+  if (!source.settings.has_validation_cases)
+    settings.cases = analysis::default_validation_cases(*source.problem.closed_loop, orbit.coordinate_names, orbit.fixed_point);
+  std::optional<analysis::GammaController> gamma = analysis::gait_gamma_loop(source, orbit);
+  if (settings.configurations.empty()) settings.configurations = analysis::default_configurations(gamma.has_value());
   bool need_beta = false, need_gamma = false;
   for (const auto& c : settings.configurations) {
     need_beta = need_beta || c.beta;
     need_gamma = need_gamma || c.gamma;
   }
-  std::optional<analysis::EventLqr> beta;
-  if (need_beta) beta = analysis::gait_beta_loop(source, orbit);
-  std::optional<analysis::GammaController> gamma = analysis::gait_gamma_loop(source, orbit);
   if (need_gamma && !gamma) {
-    std::cerr << "gait validate: the configurations ask for Gamma^gamma, but the problem file has no [[outer_loop.gamma]]\n";
+    std::cerr << "gait validate: the configurations ask for Gamma^gamma, but neither the problem file nor the campaign "
+                 "file has [[outer_loop.gamma]]\n";
     return static_cast<int>(ExitCode::config_error);
   }
+  std::optional<analysis::EventLqr> beta;
+  if (need_beta) beta = analysis::gait_beta_loop(source, orbit);
   const analysis::CampaignReport report =
       analysis::run_campaign(source, orbit, beta ? &*beta : nullptr, gamma ? &*gamma : nullptr, settings, jobs);
 
@@ -138,12 +141,12 @@ void register_validate(CLI::App& app, Commands& commands) {
   auto options = std::make_shared<ValidateOptions>();
   CLI::App* command = app.add_subcommand("validate", "Closed-loop validation campaign of a gait with and without outer loops");
   command->add_option("GAIT", options->input, "Gait table (HDF5) or problem/gait file (TOML)")->required();
-  command->add_option("-c,--campaign", options->campaign, "Campaign file with a [validation] section (default: the problem's)");
+  command->add_option("-c,--campaign", options->campaign, "Campaign file: [validation] (cases, steps, configurations) and optionally [stability], [outer_loop]");
   command->add_option("-J,--jobs", options->jobs, "Worker threads (default: the machine's cores)")->check(CLI::Range(1, 256));
   command->add_option("-n,--steps", options->steps, "Steps per run (default: the campaign's)")->check(CLI::Range(1, 100000));
   command->add_option("--configurations", options->configurations, "none, beta, gamma, beta+gamma (comma-separated)")
       ->delimiter(',');
-  command->add_flag("-j,--json", options->json, "Print the report as JSON (keys in docs/stability-pipeline.md)");
+  command->add_flag("-j,--json", options->json, "Print the report as JSON (keys in docs/stability.md)");
   command->footer("Every case runs with and without each outer loop; each run reports converged, not_converged or fell,\n"
                   "steps to converge, worst deviation, average speed and specific cost of transport. Exit 78 if a case\n"
                   "is malformed (unknown coordinate, body, ...); falls are results, not errors.");

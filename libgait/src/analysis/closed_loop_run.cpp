@@ -82,6 +82,10 @@ struct ClosedLoopRunner::Impl {
       if (model.cable_corrected) {
         // Eq. 91: the designed k* = p0-based stiffness plus the outer-loop offset; command k'.
         const double k_star = commanded;
+        if (!(k_star < kc))
+          throw ConfigError("cable correction (eq. 91): the virtual compliance k* = " + std::to_string(k_star) +
+                            " is not below the cable stiffness " + std::to_string(kc) +
+                            ", so no commanded stiffness gives k*");
         commanded = 1.0 / (1.0 / k_star - 1.0 / kc);
       }
       const double effective = 1.0 / (1.0 / commanded + 1.0 / kc);

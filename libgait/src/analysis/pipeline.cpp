@@ -4,6 +4,16 @@
 
 namespace gait::analysis {
 
+std::string gait_section(const GaitSource& source, const std::string& requested) {
+  if (!requested.empty()) return canonical_section_name(requested);
+  if (!source.settings.stability.section.empty()) return canonical_section_name(source.settings.stability.section);
+  return default_section(*source.problem.closed_loop);
+}
+
+void apply_campaign(GaitSource& source, const std::string& campaign) {
+  if (!campaign.empty()) source.settings = apply_campaign_file(source.settings, campaign);
+}
+
 EventLqr gait_beta_loop(const GaitSource& source, const PeriodicOrbit& orbit, bool* stored,
                         const EventLqrSettings* override) {
   const EventLqrSettings settings = override ? *override : event_lqr_settings(source.settings.beta, orbit);

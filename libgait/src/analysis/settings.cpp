@@ -129,10 +129,12 @@ StabilitySettings read_stability(const Reader& r) {
   r.allow({"section", "settle_steps", "settle_tolerance"});
   StabilitySettings s;
   s.section = r.string("section", s.section);
-  try {
-    s.section = canonical_section_name(s.section);
-  } catch (const ConfigError& e) {
-    r.fail(r.node("section"), "section", e.what());
+  if (r.has("section")) {
+    try {
+      s.section = canonical_section_name(s.section);
+    } catch (const ConfigError& e) {
+      r.fail(r.node("section"), "section", e.what());
+    }
   }
   s.settle_steps = r.integer("settle_steps", s.settle_steps);
   if (s.settle_steps < 0) r.fail(r.node("settle_steps"), "settle_steps", "must be ≥ 0");
@@ -288,22 +290,54 @@ LoopConfiguration parse_loop_configuration(const std::string& name) {
   throw ConfigError("outer-loop configuration '" + name + "' is not none, beta, gamma or beta+gamma");
 }
 
-std::vector<ValidationCase> default_validation_cases(const hzd::ClosedLoop& closed_loop) {
+std::vector<ValidationCase> default_validation_cases(const hzd::ClosedLoop& closed_loop,
+                                                     const std::vector<std::string>& coordinates,
+                                                     const Eigen::VectorXd& fixed_point) {
   std::vector<ValidationCase> cases;
   ValidationCase nominal;
   nominal.name = "nominal";
   nominal.kind = "nominal";
   cases.push_back(nominal);
-  for (double sign : {1.0, -1.0}) {
-    ValidationCase c;
-    c.kind = "speed";
-    c.name = sign > 0 ? "speed_plus_10pct" : "speed_minus_10pct";
-    c.perturbation.kind = Perturbation::Kind::speed;
-    c.perturbation.coordinate = closed_loop.description().horizontal_coordinate;
-    c.perturbation.relative = 0.1 * sign;
-    cases.push_back(c);
-  }
+  for (const double percent : {2.5, 5.0, 10.0})
+    for (const double sign : {1.0, -1.0}) {
+      ValidationCase c;
+      c.kind = "speed";
+      std::ostringstream name;
+      name << "speed_" << (sign > 0 ? "plus_" : "minus_") << percent << "pct";
+      c.name = name.str();
+      c.perturbation.kind = Perturbation::Kind::speed;
+      c.perturbation.coordinate = closed_loop.description().horizontal_coordinate;
+      c.perturbation.relative = 0.01 * percent * sign;
+      cases.push_back(c);
+    }
+  for (size_t i = 0; i < coordinates.size(); ++i)
+    for (const double sign : {1.0, -1.0}) {
+      ValidationCase c;
+      c.kind = "coordinate";
+      c.name = coordinates[i] + (sign > 0 ? "_plus" : "_minus");
+      c.perturbation.kind = Perturbation::Kind::coordinate;
+      c.perturbation.coordinate = coordinates[i];
+      const double value = i < static_cast<size_t>(fixed_point.size()) ? fixed_point[static_cast<Eigen::Index>(i)] : 0.0;
+      c.perturbation.delta = sign * (0.02 + 0.02 * std::abs(value));
+      cases.push_back(c);
+    }
   return cases;
+}
+
+std::vector<LoopConfiguration> default_configurations(bool with_gamma) {
+  std::vector<LoopConfiguration> out{parse_loop_configuration("none"), parse_loop_configuration("beta")};
+  if (with_gamma) {
+    out.push_back(parse_loop_configuration("gamma"));
+    out.push_back(parse_loop_configuration("beta+gamma"));
+  }
+  return out;
+}
+
+std::string default_section(const hzd::ClosedLoop& closed_loop) {
+  for (int d = 0; d < closed_loop.num_domains(); ++d)
+    for (int g = 0; g < closed_loop.num_guards(d); ++g)
+      if (closed_loop.guard_name(d, g).rfind("switch_to_", 0) == 0) return "sc_sd";
+  return "touchdown";
 }
 
 AnalysisSettings parse_analysis_settings(const std::string& text, const std::string& origin) {
@@ -326,10 +360,29 @@ AnalysisSettings parse_analysis_settings(const std::string& text, const std::str
     }
   }
   if (top.has("validation")) s.validation = read_validation(top.sub("validation"), &s.has_validation_cases);
-  if (s.validation.configurations.empty())
-    s.validation.configurations = {parse_loop_configuration("none"), parse_loop_configuration("beta"),
-                                   parse_loop_configuration("gamma"), parse_loop_configuration("beta+gamma")};
   return s;
+}
+
+AnalysisSettings apply_campaign_file(const AnalysisSettings& base, const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw NoInputError("campaign file '" + path + "' cannot be read");
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  const toml::table root = parse(buffer.str(), path);
+  const Reader top(root, "", path);
+  top.allow({"validation", "stability", "outer_loop"});
+  if (!top.has("validation")) top.fail(nullptr, "validation", "a campaign file needs a [validation] section");
+  const AnalysisSettings file = parse_analysis_settings(buffer.str(), path);
+  AnalysisSettings out = base;
+  if (top.has("stability")) out.stability = file.stability;
+  if (top.has("outer_loop")) {
+    const Reader o = top.sub("outer_loop");
+    if (o.has("beta")) out.beta = file.beta;
+    if (o.has("gamma")) out.gamma = file.gamma;
+  }
+  out.validation = file.validation;
+  out.has_validation_cases = file.has_validation_cases;
+  return out;
 }
 
 ValidationSettings load_campaign(const std::string& path, bool* has_cases) {
@@ -339,12 +392,9 @@ ValidationSettings load_campaign(const std::string& path, bool* has_cases) {
   buffer << in.rdbuf();
   const toml::table root = parse(buffer.str(), path);
   const Reader top(root, "", path);
-  top.allow({"validation"});
+  top.allow({"validation", "stability", "outer_loop"});
   if (!top.has("validation")) top.fail(nullptr, "validation", "a campaign file needs a [validation] section");
   ValidationSettings v = read_validation(top.sub("validation"), has_cases);
-  if (v.configurations.empty())
-    v.configurations = {parse_loop_configuration("none"), parse_loop_configuration("beta"),
-                        parse_loop_configuration("gamma"), parse_loop_configuration("beta+gamma")};
   return v;
 }
 

@@ -1,5 +1,5 @@
 #pragma once
-/// The closed loop as the stability pipeline simulates it (docs/stability-pipeline.md): a
+/// The closed loop as the stability pipeline simulates it (docs/stability.md): a
 /// gait::sim::HybridSystem that wraps a gait::hzd::ClosedLoop and
 ///  - exposes only a chosen subset of the closed loop's parameter vector as its parameters
 ///    (p_full = base with the selected entries replaced), so that sensitivities are computed for

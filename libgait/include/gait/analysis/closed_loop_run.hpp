@@ -1,6 +1,6 @@
 #pragma once
 /// Step-to-step closed-loop simulation of a gait with its outer loops (seed 001 §III-L, §IV;
-/// docs/stability-pipeline.md): the inner loop and correction polynomials run inside the closed
+/// docs/stability.md): the inner loop and correction polynomials run inside the closed
 /// loop; Γ^β updates β at every crossing of the orbit's Poincaré section, Γ^γ updates its
 /// parameters at every touchdown. Perturbations of the initial state or at the first impact and
 /// model mismatch (a different plant, a series cable compliance, a ground step) are applied here.

@@ -1,6 +1,6 @@
 #pragma once
 /// Where the stability pipeline's gait comes from, and where its results go
-/// (docs/stability-pipeline.md, "Gait files").
+/// (docs/stability.md, "Gait files").
 ///
 /// A gait is read from a gait table (HDF5, gait/io/hdf5.hpp: the robot and problem files are
 /// embedded verbatim, the parameter vector is stored as parameters "p.<entry>") or from a

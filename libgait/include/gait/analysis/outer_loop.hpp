@@ -1,5 +1,5 @@
 #pragma once
-/// The two event-based outer loops of seed 001 (§III-K, §IV-A; docs/stability-pipeline.md).
+/// The two event-based outer loops of seed 001 (§III-K, §IV-A; docs/stability.md).
 ///
 /// Γ^β (eqs. 82–85): at every crossing of the Poincaré section the event parameters β (offsets
 /// of the gait parameters, gait/hzd/parameters.hpp block "beta") are set from the deviation of

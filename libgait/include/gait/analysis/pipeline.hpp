@@ -1,6 +1,6 @@
 #pragma once
 /// The steps the command-line tools `gait stability`, `gait lqr` and `gait validate` share
-/// (docs/stability-pipeline.md): the outer loops of a gait from its file.
+/// (docs/stability.md): the outer loops of a gait from its file.
 #include <optional>
 #include <string>
 
@@ -9,6 +9,15 @@
 #include "gait/analysis/periodic_orbit.hpp"
 
 namespace gait::analysis {
+
+/// The Poincaré section to analyse: `requested` when given, else the problem file's
+/// [stability] section key, else default_section() of the closed loop (sc_sd for running with
+/// subphases, touchdown otherwise). Canonical name; throws gait::ConfigError for an unknown one.
+std::string gait_section(const GaitSource& source, const std::string& requested = "");
+
+/// Replaces the gait's pipeline settings by the sections of a campaign file
+/// (apply_campaign_file); nothing when `campaign` is empty.
+void apply_campaign(GaitSource& source, const std::string& campaign);
 
 /// Γ^β of a gait: the gain stored in the gait table when its states match the orbit's (the
 /// saturation from the problem file's [outer_loop.beta.limits]), otherwise designed with the

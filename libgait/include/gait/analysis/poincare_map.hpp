@@ -1,6 +1,6 @@
 #pragma once
 /// Poincaré maps of a closed-loop gait in local coordinates of the section (seed 001 §III-K,
-/// eqs. 83–84; docs/stability-pipeline.md).
+/// eqs. 83–84; docs/stability.md).
 ///
 /// A section is a guard (d, g) of the closed loop: its surface S = {x : g(x) = 0} in domain d.
 /// The map P takes a state x⁻ ∈ S (just before the guard's reset), applies the reset, and

@@ -1,5 +1,5 @@
 #pragma once
-/// The stability pipeline's sections of a problem file (docs/stability-pipeline.md, "Problem-file
+/// The stability pipeline's sections of a problem file (docs/stability.md, "Problem-file
 /// sections"): [stability], [outer_loop.beta], [[outer_loop.gamma]], [validation] with
 /// [[validation.cases]]. Every section and key is optional; defaults are documented there and in
 /// the structs below. A campaign file (`gait validate --campaign FILE`) has the same [validation]
@@ -15,7 +15,8 @@
 namespace gait::analysis {
 
 struct StabilitySettings {
-  std::string section = "sc_sd";  ///< Poincaré section for the analysis and for Γ^β
+  /// Poincaré section for the analysis and for Γ^β; empty: default_section() of the closed loop.
+  std::string section;
   int settle_steps = 300;         ///< map applications before Newton (OrbitOptions::settle_steps)
   double settle_tolerance = 1e-4;
 };
@@ -54,15 +55,22 @@ LoopConfiguration parse_loop_configuration(const std::string& name);
 struct ValidationSettings {
   int steps = 40;
   double tolerance = 1e-3;  ///< RunSettings::converged_tolerance
-  std::vector<LoopConfiguration> configurations;  ///< default: none, beta, gamma, beta+gamma
+  /// Empty (not given): default_configurations() of the gait.
+  std::vector<LoopConfiguration> configurations;
   std::vector<ValidationCase> cases;              ///< default: default_validation_cases()
 };
 
-/// The campaign used when a problem has no [[validation.cases]]: the nominal run and hip speed
-/// errors of ±10 % (the rate of the re-origin coordinate, e.g. p_h). The seed-001 campaign
-/// (torso errors, a bent knee at impact, pushes, model mismatch, a ground step) names robot
-/// coordinates, bodies and springs, so it is data: problems/mabel_running.toml [validation].
-std::vector<ValidationCase> default_validation_cases(const hzd::ClosedLoop& closed_loop);
+/// The campaign used when neither the problem nor a campaign file has [[validation.cases]]: the
+/// nominal run; speed errors of ±2.5, ±5 and ±10 % (every rate scaled, measured on the
+/// horizontal coordinate, e.g. p_h); and every local coordinate z_i of the section (`coordinates`,
+/// "q.<c>" or "dq.<c>") perturbed by ±(0.02 + 0.02 |z_i*|) at the start. With N local coordinates
+/// that is 7 + 2N cases (25 for RABBIT's touchdown section, 29 for MABEL's S_sc→sd), i.e. ≥ 50
+/// runs with the two configurations none and beta. The seed-001 campaign (torso errors, a bent
+/// knee at impact, pushes, model mismatch, a ground step) names robot coordinates, bodies and
+/// springs, so it is data: data/campaigns/mabel_running.toml.
+std::vector<ValidationCase> default_validation_cases(const hzd::ClosedLoop& closed_loop,
+                                                     const std::vector<std::string>& coordinates,
+                                                     const Eigen::VectorXd& fixed_point);
 
 struct AnalysisSettings {
   StabilitySettings stability;
@@ -80,6 +88,17 @@ AnalysisSettings parse_analysis_settings(const std::string& text, const std::str
 /// Reads only [validation] from a campaign file. Throws gait::NoInputError if it cannot be read,
 /// DataError as above.
 ValidationSettings load_campaign(const std::string& path, bool* has_cases = nullptr);
+
+/// A campaign file may also carry [stability] and [outer_loop] (e.g. the Γ^γ gains of a robot):
+/// the sections it has replace those of `base` (the gait's own settings); [validation] is
+/// required as for load_campaign. Throws what load_campaign throws.
+AnalysisSettings apply_campaign_file(const AnalysisSettings& base, const std::string& path);
+
+/// none and beta, plus gamma and beta+gamma when the gait defines Γ^γ.
+std::vector<LoopConfiguration> default_configurations(bool with_gamma);
+
+/// "sc_sd" when the closed loop has a subphase switch (S_sc→sd, seed 001), else "touchdown".
+std::string default_section(const hzd::ClosedLoop& closed_loop);
 
 /// Γ^β design settings from BetaSettings for an orbit (Q, R expanded, limits in the order of the
 /// used parameters). Throws gait::ConfigError for a weight list of the wrong length or a limit

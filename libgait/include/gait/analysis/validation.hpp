@@ -1,5 +1,5 @@
 #pragma once
-/// Validation campaigns (seed 001 §III-L, §IV; docs/stability-pipeline.md, "Validation"): every
+/// Validation campaigns (seed 001 §III-L, §IV; docs/stability.md, "Validation"): every
 /// case (a perturbation or a model change) is run in every outer-loop configuration (none, Γ^β,
 /// Γ^γ, both), in parallel on worker threads. Each worker owns its ClosedLoopRunner (simulator
 /// workspace); the orbit, the outer-loop designs and the plants are shared read-only. No Ipopt
