@@ -4,6 +4,7 @@
 #include <string>
 
 #include "commands.hpp"
+#include "gait/errors.hpp"
 #include "gait/io/export.hpp"
 #include "gait/io/hdf5.hpp"
 
@@ -20,7 +21,12 @@ struct ExportCommandOptions {
 int run_export(const ExportCommandOptions& options) {
   const io::ExportFormat format = io::parse_export_format(options.format);
   const io::GaitTable table = io::read_gait_table(options.input);
-  io::export_gait(table, format, options.output, options.input, io::ExportOptions{options.with_sources});
+  try {
+    io::export_gait(table, format, options.output, options.input, io::ExportOptions{options.with_sources});
+  } catch (const DataError& e) {
+    // What the table lacks for this format is a property of the input file: name it.
+    throw DataError("'" + options.input + "': " + e.what());
+  }
   return 0;
 }
 

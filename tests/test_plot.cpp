@@ -2,6 +2,7 @@
 // and DataErrors that say what is missing.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -211,4 +212,48 @@ TEST(GaitPlots, InspectPngRejectsNonPngFiles) {
   std::ofstream(dir / "fake.png") << "not a png";
   EXPECT_THROW(gait::plot::inspect_png(dir / "fake.png"), gait::DataError);
   EXPECT_THROW(gait::plot::inspect_png(dir / "missing.png"), gait::NoInputError);
+}
+
+// Seed 001 Fig. 12 colours the stance leg red, the swing leg blue and the torso dark, whatever
+// order the gait table lists its links in (the optimiser lists the torso first for RABBIT).
+TEST(GaitFigures, StickColoursFollowTheGroupNamesNotTheLinkOrder) {
+  auto table = gait::test::synthetic_gait_table();
+  std::reverse(table.layout.stick_links.begin(), table.layout.stick_links.end());
+  const auto figure = gait::plot::stick_figure(table, 1);
+  ASSERT_EQ(figure.panels.size(), 1u);
+  int checked = 0;
+  for (const auto& series : figure.panels[0].series) {
+    const auto& c = series.color;
+    if (series.label.rfind("stance leg", 0) == 0) {
+      EXPECT_TRUE(c.r > 0.5 && c.g < 0.3 && c.b < 0.3) << series.label << " is not red";
+      ++checked;
+    } else if (series.label.rfind("swing leg", 0) == 0) {
+      EXPECT_TRUE(c.b > 0.5 && c.r < 0.3) << series.label << " is not blue";
+      ++checked;
+    } else if (series.label.rfind("torso", 0) == 0) {
+      EXPECT_TRUE(c.r < 0.3 && c.g < 0.3 && c.b < 0.3) << series.label << " is not dark";
+      ++checked;
+    }
+  }
+  EXPECT_GE(checked, 3) << "expected series for the stance leg, the swing leg and the torso";
+}
+
+// A one-domain walking step (RABBIT) has one segment: its impact is the jump from the segment's
+// last sample back to its first, and the portrait must show it like any other transition.
+TEST(GaitFigures, OneSegmentStepShowsItsImpactAsAJump) {
+  auto table = gait::test::synthetic_gait_table();
+  table.trajectories.resize(1);
+  const auto figure = gait::plot::phase_portrait_figure(table, {"q_Tor"});
+  ASSERT_EQ(figure.panels.size(), 1u);
+  const gait::plot::Series* jumps = nullptr;
+  for (const auto& series : figure.panels[0].series)
+    if (series.label == "transitions") jumps = &series;
+  ASSERT_NE(jumps, nullptr) << "no transitions series";
+  const auto& segment = table.trajectories[0];
+  const Eigen::Index column = 6, last = segment.sample_count() - 1;  // q_Tor
+  ASSERT_GE(jumps->x.size(), 2u);
+  EXPECT_EQ(jumps->x[0], segment.q(last, column));
+  EXPECT_EQ(jumps->y[0], segment.dq(last, column));
+  EXPECT_EQ(jumps->x[1], segment.q(0, column));
+  EXPECT_EQ(jumps->y[1], segment.dq(0, column));
 }

@@ -220,8 +220,9 @@ Figure phase_portrait_figure(const io::GaitTable& table, const std::vector<std::
         s.y.push_back(segment.dq(i, column));
       }
       axes.series.push_back(std::move(s));
+      // With one segment (RABBIT walking) the jump is the impact from its end back to its start.
       const auto& next = table.trajectories[(k + 1) % count];
-      if (next.sample_count() > 0 && count > 1) {
+      if (next.sample_count() > 0) {
         const Eigen::Index last = segment.sample_count() - 1;
         jumps.x.insert(jumps.x.end(), {segment.q(last, column), next.q(0, column), kNaN});
         jumps.y.insert(jumps.y.end(), {segment.dq(last, column), next.dq(0, column), kNaN});
@@ -380,7 +381,13 @@ Figure stick_figure(const io::GaitTable& table, int steps) {
       }
     }
   }
-  const Color group_colors[] = {{0.80, 0.10, 0.10, 1.0}, {0.10, 0.25, 0.80, 1.0}, {0.15, 0.15, 0.15, 1.0}};
+  // Seed 001 Fig. 12's colours by group name, whatever order the layout lists the links in.
+  const auto group_color = [](const std::string& group, std::size_t index) -> Color {
+    if (group == "stance leg") return {0.80, 0.10, 0.10, 1.0};
+    if (group == "swing leg") return {0.10, 0.25, 0.80, 1.0};
+    if (group == "torso") return {0.15, 0.15, 0.15, 1.0};
+    return palette(index);
+  };
   Axes axes;
   axes.x_label = "x (m)";
   axes.y_label = "z (m)";
@@ -394,7 +401,7 @@ Figure stick_figure(const io::GaitTable& table, int steps) {
   axes.series.push_back(ground);
   for (auto& [key, series] : by_key) {
     const auto [g, d] = key;
-    Color c = g < 3 ? group_colors[g] : palette(g);
+    Color c = group_color(groups[g], g);
     c.a = d == 0 ? 0.45 : 1.0;
     series.color = c;
     series.line_width = 1.6;
