@@ -85,6 +85,27 @@ grep -q "worker_failed" "$work/out" && fail "a worker process failed: $(cat "$wo
 leftovers=$(find "$work" -name '.*worker*')
 [ -z "$leftovers" ] || fail "temporary worker files left behind: $leftovers"
 
+# --- a worker that dies: its speeds are recorded as worker_failed, the other worker's are kept
+"$gait" sweep "$problem" --speeds 0.45,0.55 --jobs 2 -o "$work/killed.h5" --max-iterations 3 -q \
+  >"$work/killed.out" 2>"$work/killed.err" &
+parent=$!
+victim=""
+for _ in $(seq 1 50); do
+  victim=$(ps -o pid= --ppid "$parent" 2>/dev/null | head -n 1 | tr -d ' ')
+  [ -n "$victim" ] && break
+  sleep 0.05
+done
+[ -n "$victim" ] && kill -KILL "$victim" 2>/dev/null
+wait "$parent"; killed_rc=$?
+if [ -n "$victim" ] && grep -q "killed by signal 9" "$work/killed.err"; then
+  [ "$killed_rc" -eq 1 ] || fail "a killed worker: exit $killed_rc, expected 1"
+  grep -q "(worker_failed)" "$work/killed.out" || fail "killed worker's speed not recorded: $(cat "$work/killed.out")"
+  [ "$(attempted "$work/killed.out")" = "0.45 0.55 " ] || fail "after a killed worker: '$(attempted "$work/killed.out")'"
+  [ -z "$(find "$work" -name '.killed.h5.worker*')" ] || fail "temporary files of the killed worker left behind"
+else
+  echo "note: the worker finished before it could be killed; worker failure not exercised"
+fi
+
 # --- errors
 run 78 "bad grid" "$gait" sweep "$problem" --speeds 0.5:0.4:0.1 -o "$work/x.h5"
 grep -q "LAST" "$work/err" || fail "bad grid message: $(cat "$work/err")"
