@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # gait export: CSV, JSON and C header from a fixture gait table; exit codes for missing (66),
-# corrupt (65) and uncreatable (73) files and a bad format (64).
+# corrupt (65) and uncreatable (73) files and a bad format (64); and the export/plot path on a real
+# gait file written by gait lqr (JSON, compiled C header, CSV and phase plot refused with clear messages).
 # Fixtures come from the test executable test_io_fixture (tests/test_io_fixture.cpp).
 set -u
 gait="$1" source_dir="$2" binary_dir="$3"
@@ -55,4 +56,33 @@ expect_exit 73 "uncreatable output" "$gait" export "$work/gait.h5" -f csv -o "$w
 expect_exit 64 "unknown format" "$gait" export "$work/gait.h5" -f xml -o "$work/x.xml"
 [ ! -e "$work/x.csv" ] && [ ! -e "$work/x.json" ] || fail "a failed export left an output file"
 ls -a "$work" | grep -q '\.tmp-' && fail "temporary file left behind"
+
+# A real gait file, not a fixture: gait lqr on the shipped RABBIT problem's hand-built gait
+# writes the gait with its stability analysis and LQR design but no sampled trajectories.
+real="$work/rabbit_lqr.h5"
+expect_exit 0 "gait lqr on RABBIT" "$gait" lqr "$source_dir/problems/rabbit_walking.toml" -o "$real"
+expect_exit 0 "json of a real file" "$gait" export "$real" -f json -o "$work/real.json"
+grep -q '"lqr"' "$work/real.json" || fail "real json has no lqr section"
+expect_exit 0 "c-header of a real file" "$gait" export "$real" -f c-header -o "$work/rabbit_gait.h"
+grep -q '#define GAIT_HAS_LQR' "$work/rabbit_gait.h" || fail "real header has no LQR gain"
+if command -v cc >/dev/null; then
+  printf '#include "rabbit_gait.h"\nint main(void) { return gait_desired_output(&gait_domains[0], 0, 0.5) != gait_desired_output(&gait_domains[0], 0, 0.5); }\n' \
+    >"$work/real_main.c"
+  cc -std=c99 -pedantic -Wall -Wextra -Werror -I"$work" "$work/real_main.c" -o "$work/real_main" 2>"$work/cc.err" \
+    || fail "the real header does not compile: $(cat "$work/cc.err")"
+  "$work/real_main" || fail "the real header's evaluator returned NaN"
+fi
+expect_exit 65 "csv of a file without trajectories" "$gait" export "$real" -f csv -o "$work/real.csv"
+grep -q "rabbit_lqr.h5" "$work/err" && grep -q "trajectories" "$work/err" \
+  || fail "missing trajectories: message does not name the file and what is missing: $(cat "$work/err")"
+for ext in svg png; do
+  expect_exit 0 "eigenvalue plot of a real file ($ext)" "$gait" plot "$real" -w eigenvalues -o "$work/real_eig.$ext"
+done
+grep -q 'unit circle' "$work/real_eig.svg" || fail "real eigenvalue plot has no unit circle in its legend"
+expect_exit 65 "phase plot without trajectories" "$gait" plot "$real" -w phase -o "$work/real_phase.svg"
+grep -q "no sampled trajectories" "$work/err" || fail "phase plot: unclear message: $(cat "$work/err")"
+if [ -x /usr/bin/h5dump ]; then
+  /usr/bin/h5dump -H "$real" >"$work/real.dump" 2>&1 || fail "h5dump cannot read the real file: $(head "$work/real.dump")"
+  grep -q 'GROUP "lqr"' "$work/real.dump" || fail "h5dump shows no /lqr group"
+fi
 echo "ok"
