@@ -15,6 +15,7 @@
 #include "gait/analysis/pipeline.hpp"
 #include "gait/errors.hpp"
 #include "gait/plot/figure.hpp"
+#include "gait/plot/gait_figures.hpp"
 
 namespace gait::cli {
 namespace {
@@ -175,28 +176,17 @@ int run_stability(const StabilityOptions& o) {
   }
 
   if (!o.figure.empty()) {
-    plot::Figure f;
-    f.title = "Poincaré-map eigenvalues (" + section + ")";
-    f.width = 700;
-    f.height = 700;
-    plot::Axes a;
-    a.x_label = "Re λ";
-    a.y_label = "Im λ";
-    a.equal_aspect = true;
-    plot::Series circle;
-    circle.label = "unit circle";
-    for (int k = 0; k <= 360; ++k) {
-      circle.x.push_back(std::cos(k * M_PI / 180.0));
-      circle.y.push_back(std::sin(k * M_PI / 180.0));
+    // The gait-table eigenvalue figure (gait plot eigenvalues) of this analysis, plus Γ^β + Γ^γ.
+    io::GaitTable table = source.table;
+    analysis::store_orbit(table, orbit);
+    analysis::store_lqr(table, beta);
+    plot::Figure f = plot::eigenvalue_figure(table);
+    f.title = "Poincaré-map eigenvalues (" + section + "): " + table.identity.robot_name;
+    if (both) {
+      std::ostringstream label;
+      label << "with Γ^β and Γ^γ (ρ = " << std::setprecision(4) << both->spectral_radius << ")";
+      f.panels.front().series.push_back(eigen_series(label.str(), *both, 3, plot::Marker::circle));
     }
-    circle.color = {0.5, 0.5, 0.5, 1.0};
-    circle.line_width = 1.0;
-    a.series.push_back(circle);
-    a.series.push_back(eigen_series("inner loop only", orbit.eigen, 0, plot::Marker::cross));
-    if (orbit.restricted) a.series.push_back(eigen_series("restricted (HZD)", orbit.restricted->eigen, 3, plot::Marker::square));
-    a.series.push_back(eigen_series("with Γ^β", beta.closed_loop, 1, plot::Marker::circle));
-    if (both) a.series.push_back(eigen_series("with Γ^β and Γ^γ", *both, 2, plot::Marker::circle));
-    f.panels.push_back(a);
     plot::save_figure(f, o.figure);
     j["figure"] = o.figure;
   }

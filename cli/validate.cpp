@@ -92,6 +92,8 @@ int run_validate(const ValidateOptions& o) {
         e["initial_deviation"] = r.result.initial_deviation;
         e["worst_deviation"] = r.result.worst_deviation;
         e["final_deviation"] = r.result.final_deviation;
+        e["final_change"] = r.result.final_change;
+        e["model_changed"] = r.result.model_changed;
         e["average_speed"] = r.result.average_speed;
         e["cost_of_transport"] = number_or_null(r.result.cost_of_transport);
         e["deviations"] = r.result.deviations;
@@ -107,11 +109,13 @@ int run_validate(const ValidateOptions& o) {
     std::cout << "gait validate: " << report.runs.size() << " closed-loop runs of " << report.steps
               << " steps on section " << section << ", " << report.jobs << " jobs, " << std::setprecision(3)
               << report.wall_time << " s\n";
-    std::cout << std::left << std::setw(26) << "case" << std::setw(12) << "loops" << std::setw(15) << "outcome"
+    int width = 6;
+    for (const auto& r : report.runs) width = std::max(width, static_cast<int>(r.case_name.size()) + 2);
+    std::cout << std::left << std::setw(width) << "case" << std::setw(12) << "loops" << std::setw(15) << "outcome"
               << std::right << std::setw(7) << "steps" << std::setw(12) << "worst dev" << std::setw(10) << "speed"
               << std::setw(8) << "COT" << "\n";
     for (const auto& r : report.runs) {
-      std::cout << std::left << std::setw(26) << r.case_name << std::setw(12) << r.configuration;
+      std::cout << std::left << std::setw(width) << r.case_name << std::setw(12) << r.configuration;
       if (!r.error.empty()) {
         std::cout << "error: " << r.error << std::right << "\n";
         continue;

@@ -6,6 +6,7 @@
 // decays at the rate of the dominant eigenvalue.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <memory>
 #include <vector>
@@ -212,6 +213,33 @@ TEST_F(RabbitOrbit, ARunThatFallsIsReportedAsAFall) {
   const RunResult nominal = runner.run();
   EXPECT_EQ(nominal.outcome, RunResult::Outcome::converged) << nominal.reason;
   EXPECT_EQ(nominal.steps_run, settings.steps);
+}
+
+TEST_F(RabbitOrbit, AMismatchedPlantSettlesOntoANearbyOrbit) {
+  ASSERT_TRUE(orbit_->converged);
+  ValidationCase heavier;
+  heavier.name = "torso_mass_plus_20pct";
+  heavier.kind = "body_mass";
+  heavier.body = "torso";
+  heavier.scale = 1.2;
+  ModelChange change;
+  change.true_plant = scaled_plant(source_->robot_text, heavier);
+  RunSettings settings;
+  settings.steps = 40;
+  settings.cost_of_transport = false;
+  ClosedLoopRunner runner(*orbit_, nullptr, nullptr, change, nullptr, settings);
+  const RunResult r = runner.run();
+  ASSERT_NE(r.outcome, RunResult::Outcome::fell) << r.reason;
+  EXPECT_TRUE(r.model_changed);
+  // The heavier torso moves the orbit (the deviation from z* stays), but the steps settle: the
+  // last state is a fixed point of the mismatched closed loop.
+  EXPECT_GT(r.final_deviation, settings.converged_tolerance);
+  EXPECT_EQ(r.outcome, RunResult::Outcome::converged);
+  EXPECT_GT(r.steps_to_converge, 0);
+  ASSERT_EQ(r.changes.size(), static_cast<size_t>(r.steps_run));
+  EXPECT_LT(r.changes.back(), r.changes.front());
+  const double settled_max = *std::max_element(r.changes.begin() + r.steps_to_converge - 1, r.changes.end());
+  EXPECT_LE(settled_max, settings.converged_tolerance);
 }
 
 }  // namespace

@@ -400,6 +400,9 @@ RunResult ClosedLoopRunner::run(const Perturbation& perturbation) {
     out.gammas.push_back(rec.gamma);
     out.states.push_back(I.map->local(x));
     out.deviations.push_back(deviation(out.states.back(), z_star));
+    out.changes.push_back(((out.states.back() - out.states[out.states.size() - 2]).cwiseAbs().array() /
+                           z_star.cwiseAbs().cwiseMax(1.0).array())
+                              .maxCoeff());
   }
   out.initial_deviation = out.deviations.front();
   out.worst_deviation = *std::max_element(out.deviations.begin(), out.deviations.end());
@@ -411,10 +414,20 @@ RunResult ClosedLoopRunner::run(const Perturbation& perturbation) {
     out.outcome = RunResult::Outcome::fell;
     return out;
   }
+  out.model_changed = I.model.true_plant || I.model.cable_stiffness > 0.0 || I.model.ground_height != 0.0;
+  out.final_change = out.changes.empty() ? 0.0 : out.changes.back();
   int first = -1;
-  for (int k = static_cast<int>(out.deviations.size()) - 1; k >= 0; --k) {
-    if (out.deviations[static_cast<size_t>(k)] > I.settings.converged_tolerance) break;
-    first = k;
+  if (out.model_changed) {
+    // c_k is defined from step 1 on; the run has settled from step k when c_j ≤ tol for j ≥ k.
+    for (int k = static_cast<int>(out.changes.size()) - 1; k >= 0; --k) {
+      if (out.changes[static_cast<size_t>(k)] > I.settings.converged_tolerance) break;
+      first = k + 1;
+    }
+  } else {
+    for (int k = static_cast<int>(out.deviations.size()) - 1; k >= 0; --k) {
+      if (out.deviations[static_cast<size_t>(k)] > I.settings.converged_tolerance) break;
+      first = k;
+    }
   }
   out.steps_to_converge = first;
   out.outcome = first >= 0 ? RunResult::Outcome::converged : RunResult::Outcome::not_converged;

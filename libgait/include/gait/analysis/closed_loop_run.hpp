@@ -6,8 +6,12 @@
 /// model mismatch (a different plant, a series cable compliance, a ground step) are applied here.
 ///
 /// Every step k records the deviation d_k = max_i |z_i − z_i*| / max(1, |z_i*|) of the local
-/// coordinates at the section from the fixed point. A run has converged when d_k stays below the
-/// tolerance from some step on to the end; steps_to_converge is that step.
+/// coordinates at the section from the fixed point, and the step-to-step change
+/// c_k = max_i |z_i[k] − z_i[k−1]| / max(1, |z_i*|). A run has converged when d_k stays below the
+/// tolerance from some step on to the end; steps_to_converge is that step. With a model change
+/// (another plant, cable compliance, ground step) the orbit itself moves, so there a run has
+/// converged when c_k stays below the tolerance instead (it settled onto a nearby orbit, whose
+/// offset from z* is final_deviation).
 #include <Eigen/Dense>
 
 #include <memory>
@@ -73,11 +77,14 @@ struct RunResult {
   double initial_deviation = 0.0;  ///< d_0
   double worst_deviation = 0.0;    ///< max_k d_k
   double final_deviation = 0.0;
+  double final_change = 0.0;       ///< c_k of the last step (0 if no step was completed)
+  bool model_changed = false;      ///< convergence judged on c_k (see above)
   double average_speed = 0.0;      ///< Σ step lengths / Σ step times (m/s)
   /// Specific mechanical cost of transport ∫ Σ_i |u_i ω_i| dt / (m g distance), ω_i = drive_i·q̇,
   /// m the linkage mass plus the boom weight mass (NaN if not computed).
   double cost_of_transport = 0.0;
   std::vector<double> deviations;    ///< d_k, k = 0 .. steps_run
+  std::vector<double> changes;       ///< c_k, k = 1 .. steps_run
   std::vector<Eigen::VectorXd> states;  ///< z_k
   std::vector<double> step_times, step_lengths;
   std::vector<Eigen::VectorXd> betas;   ///< β applied at each section (Γ^β)
