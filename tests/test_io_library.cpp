@@ -270,3 +270,17 @@ TEST(GaitLibrary, MergeJoinsFailuresAndDropsThoseSolvedElsewhere) {
   foreign.robot_name = "another robot";
   EXPECT_THROW(gait::io::merge_gait_libraries({foreign, one}, {"foreign.h5", "one.h5"}), gait::DataError);
 }
+
+// A gait from `gait optimize` reaches its target speed only within the speed tolerance; on the
+// grid it belongs at the target, where a sweep of the same problem puts it.
+TEST(GaitLibrary, TableShardIsPlacedAtItsTargetSpeed) {
+  const fs::path dir = gait::test::scratch_dir("io-library-shard-target");
+  GaitTable table = gait_at(1.0);
+  ASSERT_EQ(table.metrics.find("target_speed"), -1) << "the synthetic table already has a target speed";
+  const double achieved = table.metrics.at("speed");
+  gait::io::write_gait_table(table, dir / "achieved.h5");
+  EXPECT_EQ(gait::io::read_gait_shard(dir / "achieved.h5").speeds, std::vector<double>{achieved});
+  table.metrics.add("target_speed", achieved * 1.007, "m/s");
+  gait::io::write_gait_table(table, dir / "target.h5");
+  EXPECT_EQ(gait::io::read_gait_shard(dir / "target.h5").speeds, std::vector<double>{achieved * 1.007});
+}

@@ -284,9 +284,12 @@ GaitLibrary read_gait_shard(const std::filesystem::path& path) {
   if (reader.has_attr(root, "schema") && reader.attr_string(root, "schema") == kGaitTableSchema) {
     GaitLibrary library;
     library.gaits.push_back(detail::read_table_at(reader, root));
-    const Eigen::Index speed = library.gaits.front().metrics.find("speed");
+    // The design target is the grid coordinate (a sweep's speeds are targets); the achieved
+    // speed differs from it by the optimiser's speed tolerance.
+    Eigen::Index speed = library.gaits.front().metrics.find("target_speed");
+    if (speed < 0) speed = library.gaits.front().metrics.find("speed");
     if (speed < 0)
-      reader.fail("/metrics", "a gait table used as a shard needs the metric 'speed' to place it on the grid");
+      reader.fail("/metrics", "a gait table used as a shard needs the metric 'target_speed' or 'speed' to place it on the grid");
     library.speeds.push_back(library.gaits.front().metrics.values[speed]);
     return library;
   }

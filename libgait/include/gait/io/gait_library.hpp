@@ -57,7 +57,8 @@ void write_gait_library(const GaitLibrary& library, const std::filesystem::path&
 GaitLibrary read_gait_library(const std::filesystem::path& path);
 
 /// Reads a shard for merging: a gait-library file as is, or a gait-table file as a library of
-/// one gait at the speed of its metric "speed" (DataError if it has none).
+/// one gait at its metric "target_speed" (written by gait optimize), else its metric "speed"
+/// (DataError if it has neither).
 GaitLibrary read_gait_shard(const std::filesystem::path& path);
 
 /// Merges shards into one library sorted by speed. Shards must share the robot (name and file
