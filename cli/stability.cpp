@@ -158,6 +158,27 @@ int run_stability(const StabilityOptions& o) {
   if (!stored) text << ", gain vs Riccati iteration " << beta.gain_difference;
   text << std::defaultfloat << "\n";
 
+  // Acceptance check in closed loop: a perturbation along the dominant mode decays at ρ.
+  {
+    nlohmann::json decay;
+    text << "decay of a perturbation along the dominant mode (8 steps, observed vs predicted rate):\n";
+    for (const bool with_beta : {false, true}) {
+      const char* name = with_beta ? "beta" : "inner_loop";
+      try {
+        const analysis::DecayCheck d = analysis::measure_decay(orbit, with_beta ? &beta : nullptr);
+        decay[name] = {{"predicted", d.predicted}, {"observed", d.observed}, {"relative_error", d.relative_error()},
+                       {"deviations", d.deviations}};
+        text << "    " << std::left << std::setw(12) << name << std::right << " observed " << std::setprecision(5)
+             << d.observed << ", predicted " << d.predicted << " (" << std::setprecision(2) << 100 * d.relative_error()
+             << " %)\n";
+      } catch (const sim::SimulationError& e) {
+        decay[name] = {{"error", e.what()}};
+        text << "    " << name << ": " << e.what() << "\n";
+      }
+    }
+    j["decay"] = decay;
+  }
+
   const auto gamma = analysis::gait_gamma_loop(source, orbit);
   std::optional<stability::EigenvalueReport> both;
   if (gamma) {

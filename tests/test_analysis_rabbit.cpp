@@ -242,4 +242,18 @@ TEST_F(RabbitOrbit, AMismatchedPlantSettlesOntoANearbyOrbit) {
   EXPECT_LE(settled_max, settings.converged_tolerance);
 }
 
+TEST_F(RabbitOrbit, DecayAlongTheDominantModeMatchesTheSpectralRadius) {
+  ASSERT_TRUE(orbit_->converged);
+  const double rho_open = t::spectral_radius(orbit_->A.sensitivity);
+  const DecayCheck open = measure_decay(*orbit_, nullptr);
+  EXPECT_NEAR(open.observed, rho_open, 0.01 * rho_open);
+  EXPECT_NEAR(open.predicted, rho_open, 1e-12);
+  const EventLqr lqr = design_event_lqr(*orbit_);
+  const double rho_closed = t::spectral_radius(lqr.A + lqr.B * lqr.K);
+  const DecayCheck closed = measure_decay(*orbit_, &lqr);
+  EXPECT_NEAR(closed.observed, rho_closed, 0.01 * rho_closed);
+  ASSERT_EQ(closed.deviations.size(), 9u);
+  EXPECT_LT(closed.deviations.back(), open.deviations.back());
+}
+
 }  // namespace

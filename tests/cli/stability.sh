@@ -20,7 +20,7 @@ if command -v python3 >/dev/null 2>&1; then
 import json, sys
 o = json.loads(sys.argv[1])
 for key in ["file", "section", "converged", "coordinates", "newton", "fixed_point", "period", "step_length",
-            "speed", "jacobian_check", "inner_loop", "restricted", "beta", "beta_gamma", "figure"]:
+            "speed", "jacobian_check", "inner_loop", "restricted", "beta", "decay", "beta_gamma", "figure"]:
     assert key in o, key
 assert o["section"] == "touchdown", o["section"]
 assert o["converged"] is True
@@ -46,6 +46,12 @@ assert b["riccati_residual"] < 1e-9
 assert b["gain_source"] == "designed"
 assert b["gain_twin_difference"] < 1e-8
 assert o["beta_gamma"] is None  # RABBIT's problem file defines no Γ^γ
+# Acceptance: a perturbation along the dominant mode decays at ρ (within 20 %).
+for name, report in [("inner_loop", o["inner_loop"]), ("beta", b)]:
+    d = o["decay"][name]
+    assert abs(d["predicted"] - report["spectral_radius"]) < 1e-9, (name, d)
+    assert abs(d["observed"] - d["predicted"]) < 0.2 * d["predicted"], (name, d)
+    assert d["deviations"][-1] < d["deviations"][0]
 assert o["newton"]["status"] in ["converged", "no_decrease", "iterations_exhausted"]
 PY
 fi

@@ -448,6 +448,36 @@ bool ClosedLoopRunner::outer_step(const OuterState& from, OuterState& to) {
   return true;
 }
 
+DecayCheck measure_decay(const PeriodicOrbit& orbit, const EventLqr* beta, double size, int steps, int skip) {
+  if (!orbit.converged) throw ConfigError("decay check: the periodic orbit did not converge");
+  if (steps <= skip + 1) throw ConfigError("decay check: steps must exceed skip + 1");
+  const int N = static_cast<int>(orbit.fixed_point.size());
+  const Eigen::MatrixXd M = beta ? Eigen::MatrixXd(beta->A + beta->B * beta->K) : orbit.A.sensitivity;
+  const stability::EigenvalueReport report = stability::eigenvalue_report(M);
+  DecayCheck out;
+  out.predicted = report.spectral_radius;
+  Eigen::VectorXd direction = report.dominant_mode.head(N).real();
+  if (direction.cwiseAbs().maxCoeff() == 0.0) direction = report.dominant_mode.head(N).imag();
+  if (direction.cwiseAbs().maxCoeff() == 0.0) direction.setOnes();  // the mode lives in β_m only
+  direction /= direction.cwiseAbs().maxCoeff();
+  RunSettings settings;
+  settings.cost_of_transport = false;
+  settings.simulation = PoincareMapOptions::default_simulation_options();
+  ClosedLoopRunner runner(orbit, beta, nullptr, {}, nullptr, settings);
+  ClosedLoopRunner::OuterState state;
+  state.z = orbit.fixed_point + size * std::max(1.0, orbit.fixed_point.cwiseAbs().maxCoeff()) * direction;
+  out.deviations.push_back((state.z - orbit.fixed_point).norm());
+  for (int k = 0; k < steps; ++k) {
+    ClosedLoopRunner::OuterState next;
+    if (!runner.outer_step(state, next)) throw sim::SimulationError("decay check: a perturbed step fell");
+    state = next;
+    out.deviations.push_back((state.z - orbit.fixed_point).norm());
+  }
+  const double first = out.deviations[static_cast<size_t>(skip)], last = out.deviations.back();
+  out.observed = std::pow(last / first, 1.0 / (steps - skip));
+  return out;
+}
+
 Eigen::MatrixXd outer_loop_jacobian(const PeriodicOrbit& orbit, const EventLqr* beta, const GammaController* gamma,
                                     double relative_step) {
   RunSettings settings;
