@@ -1,12 +1,21 @@
 // The MABEL running closed loop (problems/mabel_running.toml): one step (stance → flight →
-// stance) without and with exact sensitivities, the central-difference step Jacobians over the
-// whole initial state and parameter set, and the pieces of one right-hand side.
+// stance, three events) without and with exact sensitivities, the central-difference step
+// Jacobians over the whole initial state and parameter set in the same run, the simulation speed
+// as a multiple of real time, and the pieces of one right-hand side.
 //
-// Counters: real_time_factor = simulated time / wall time; steps, rhs = CVODES work per run.
+// Counters: real_time_factor = simulated time / CPU time of one run; steps, rhs = CVODES work per
+// run; columns = sensitivity columns (n + np). After the benchmarks a table prints the CPU-time
+// ratio central differences / exact sensitivities measured in this run (target ≥ 5) and the
+// agreement of the two Jacobians.
+//
 // Run: build/bin/bench_hzd [--benchmark_min_time=2]
 #include <benchmark/benchmark.h>
 
-#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <ctime>
+#include <map>
+#include <string>
 
 #include "gait/hzd/problem.hpp"
 #include "gait/sim/simulate.hpp"
@@ -29,6 +38,7 @@ struct Setup {
     touchdown = problem.closed_loop->guard_index(flight, "touchdown");
   }
   sim::StopCondition step() const { return sim::StopCondition::at_event(flight, touchdown); }
+  const Eigen::VectorXd& p() const { return problem.gait.parameters; }
 };
 
 const Setup& setup() {
@@ -36,62 +46,71 @@ const Setup& setup() {
   return s;
 }
 
-sim::SimulationOptions options(double rel_tol, bool sensitivities) {
+sim::SimulationOptions options(double rel_tol, bool sensitivities,
+                               sim::SimulationOptions::Method method = sim::SimulationOptions::Method::cvodes_bdf) {
   sim::SimulationOptions o;
   o.rel_tol = rel_tol;
   o.abs_tol = rel_tol * 1e-2;
   o.sensitivities = sensitivities;
+  o.method = method;
   o.record_trajectory = false;
   o.record_events = false;
   return o;
 }
 
-void report(benchmark::State& state, const sim::SimulationResult& r, double wall) {
-  state.counters["real_time_factor"] = r.final_time / wall;
-  state.counters["steps"] = static_cast<double>(r.stats.steps);
-  state.counters["rhs"] = static_cast<double>(r.stats.rhs_evals);
+double cpu_seconds() { return static_cast<double>(std::clock()) / CLOCKS_PER_SEC; }
+
+/// CPU seconds per call, measured by the benchmarks and compared at the end.
+std::map<std::string, double>& cpu_per_call() {
+  static std::map<std::string, double> m;
+  return m;
 }
 
+void report(benchmark::State& state, const sim::SimulationResult& r, double cpu_per_run, const std::string& key) {
+  state.counters["real_time_factor"] = r.final_time / cpu_per_run;
+  state.counters["steps"] = static_cast<double>(r.stats.steps);
+  state.counters["rhs"] = static_cast<double>(r.stats.rhs_evals);
+  cpu_per_call()[key] = cpu_per_run;
+}
+
+/// One step at rel_tol 10^-range(0); range(1) = 1 for Adams instead of BDF.
 void BM_MabelStep(benchmark::State& state) {
   const Setup& s = setup();
   const double tol = std::pow(10.0, -static_cast<double>(state.range(0)));
-  sim::Simulator simulator(*s.problem.closed_loop, options(tol, false));
+  const auto method = state.range(1) ? sim::SimulationOptions::Method::cvodes_adams : sim::SimulationOptions::Method::cvodes_bdf;
+  sim::Simulator simulator(*s.problem.closed_loop, options(tol, false, method));
   sim::SimulationResult r;
-  double wall = 0.0;
-  for (auto _ : state) {
-    const auto t0 = std::chrono::steady_clock::now();
-    r = simulator.run(s.domain, 0.0, s.x0, s.problem.gait.parameters, s.step());
-    wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  }
+  const double c0 = cpu_seconds();
+  for (auto _ : state) r = simulator.run(s.domain, 0.0, s.x0, s.p(), s.step());
+  const double cpu = (cpu_seconds() - c0) / static_cast<double>(state.iterations());
   if (!r.reached_stop()) state.SkipWithError(("step did not complete: " + r.message).c_str());
-  report(state, r, wall / static_cast<double>(state.iterations()));
+  report(state, r, cpu, "plain " + std::to_string(state.range(0)) + (state.range(1) ? " adams" : ""));
 }
-BENCHMARK(BM_MabelStep)->Arg(6)->Arg(8)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MabelStep)->Args({6, 0})->Args({8, 0})->Args({6, 1})->Args({8, 1})->Unit(benchmark::kMillisecond);
 
 void BM_MabelStepExactSensitivities(benchmark::State& state) {
   const Setup& s = setup();
   sim::Simulator simulator(*s.problem.closed_loop, options(1e-8, true));
   sim::SimulationResult r;
-  double wall = 0.0;
-  for (auto _ : state) {
-    const auto t0 = std::chrono::steady_clock::now();
-    r = simulator.run(s.domain, 0.0, s.x0, s.problem.gait.parameters, s.step());
-    wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  }
+  const double c0 = cpu_seconds();
+  for (auto _ : state) r = simulator.run(s.domain, 0.0, s.x0, s.p(), s.step());
+  const double cpu = (cpu_seconds() - c0) / static_cast<double>(state.iterations());
   if (!r.jacobians) state.SkipWithError("no sensitivities");
-  report(state, r, wall / static_cast<double>(state.iterations()));
-  state.counters["columns"] = static_cast<double>(s.x0.size() + s.problem.gait.parameters.size());
+  report(state, r, cpu, "exact");
+  state.counters["columns"] = static_cast<double>(s.x0.size() + s.p().size());
 }
-BENCHMARK(BM_MabelStepExactSensitivities)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MabelStepExactSensitivities)->Unit(benchmark::kMillisecond)->Iterations(2);
 
 void BM_MabelStepCentralDifferences(benchmark::State& state) {
   const Setup& s = setup();
+  const double c0 = cpu_seconds();
   for (auto _ : state) {
-    const auto j = sim::finite_difference_step_jacobians(*s.problem.closed_loop, s.domain, 0.0, s.x0,
-                                                         s.problem.gait.parameters, s.step(), options(1e-8, false), 1e-5);
+    const auto j = sim::finite_difference_step_jacobians(*s.problem.closed_loop, s.domain, 0.0, s.x0, s.p(), s.step(),
+                                                         options(1e-8, false), 1e-5);
     benchmark::DoNotOptimize(j.dxf_dp.data());
   }
-  state.counters["runs"] = 2.0 * static_cast<double>(s.x0.size() + s.problem.gait.parameters.size()) + 1.0;
+  cpu_per_call()["central differences"] = (cpu_seconds() - c0) / static_cast<double>(state.iterations());
+  state.counters["runs"] = 2.0 * static_cast<double>(s.x0.size() + s.p().size()) + 1.0;
 }
 BENCHMARK(BM_MabelStepCentralDifferences)->Unit(benchmark::kMillisecond)->Iterations(1);
 
@@ -99,7 +118,7 @@ void BM_Flow(benchmark::State& state) {
   const Setup& s = setup();
   Eigen::VectorXd xdot;
   for (auto _ : state) {
-    s.problem.closed_loop->flow(s.domain, 0.0, s.x0, s.problem.gait.parameters, xdot);
+    s.problem.closed_loop->flow(s.domain, 0.0, s.x0, s.p(), xdot);
     benchmark::DoNotOptimize(xdot.data());
   }
 }
@@ -109,7 +128,7 @@ void BM_Guards(benchmark::State& state) {
   const Setup& s = setup();
   Eigen::VectorXd g;
   for (auto _ : state) {
-    s.problem.closed_loop->guards(s.domain, 0.0, s.x0, s.problem.gait.parameters, g);
+    s.problem.closed_loop->guards(s.domain, 0.0, s.x0, s.p(), g);
     benchmark::DoNotOptimize(g.data());
   }
 }
@@ -127,16 +146,78 @@ void BM_PlantDynamics(benchmark::State& state) {
 }
 BENCHMARK(BM_PlantDynamics)->Unit(benchmark::kMicrosecond);
 
+/// The robot's constrained dynamics differentiated in (q, q̇): the first layer of flow_jacobians.
+void BM_PlantDynamicsDerivatives(benchmark::State& state) {
+  const Setup& s = setup();
+  const int n = s.problem.closed_loop->state_layout().num_coordinates;
+  hzd::Vector<hzd::ADPlantScalar> q(n), dq(n);
+  for (int k = 0; k < n; ++k) {
+    q[k] = hzd::ADPlantScalar(s.x0[k], 2 * n, k);
+    dq[k] = hzd::ADPlantScalar(s.x0[n + k], 2 * n, n + k);
+  }
+  hzd::AffineDynamics<hzd::ADPlantScalar> dyn;
+  for (auto _ : state) {
+    s.problem.plant->dynamics(0, q, dq, dyn);
+    benchmark::DoNotOptimize(dyn.ddq_drift.data());
+  }
+}
+BENCHMARK(BM_PlantDynamicsDerivatives)->Unit(benchmark::kMicrosecond);
+
 void BM_FlowJacobians(benchmark::State& state) {
   const Setup& s = setup();
   Eigen::MatrixXd dfdx, dfdp;
   for (auto _ : state) {
-    s.problem.closed_loop->flow_jacobians(s.domain, 0.0, s.x0, s.problem.gait.parameters, dfdx, dfdp);
+    s.problem.closed_loop->flow_jacobians(s.domain, 0.0, s.x0, s.p(), dfdx, dfdp);
     benchmark::DoNotOptimize(dfdx.data());
   }
 }
 BENCHMARK(BM_FlowJacobians)->Unit(benchmark::kMicrosecond);
 
+/// Max relative difference of A from the reference R on the entries above 1e-4 of their row's
+/// largest (rows floored at 1e-4: all-tiny rows are integration noise).
+double worst_relative_difference(const sim::StepJacobians& a, const sim::StepJacobians& r) {
+  Eigen::MatrixXd A(a.dxf_dx0.rows(), a.dxf_dx0.cols() + a.dxf_dp.cols()), R(A.rows(), A.cols());
+  A << a.dxf_dx0, a.dxf_dp;
+  R << r.dxf_dx0, r.dxf_dp;
+  double worst = 0.0;
+  for (Eigen::Index i = 0; i < A.rows(); ++i) {
+    const double scale = std::max(R.row(i).cwiseAbs().maxCoeff(), 1e-4);
+    for (Eigen::Index j = 0; j < A.cols(); ++j)
+      if (std::abs(R(i, j)) > 1e-4 * scale) worst = std::max(worst, std::abs(A(i, j) - R(i, j)) / std::abs(R(i, j)));
+  }
+  return worst;
+}
+
+/// The cost ratio measured above, and how accurate both Jacobians at rel_tol 1e-8 are against
+/// exact sensitivities at rel_tol 1e-11.
+void print_summary() {
+  const auto& m = cpu_per_call();
+  const auto exact = m.find("exact"), fd = m.find("central differences");
+  if (exact == m.end() || fd == m.end()) return;
+  const Setup& s = setup();
+  auto jacobians = [&](double tol, sim::JacobianMethod method) {
+    return sim::step_jacobians(*s.problem.closed_loop, s.domain, 0.0, s.x0, s.p(), s.step(),
+                               options(tol, method == sim::JacobianMethod::exact_sensitivities), method, 1e-5);
+  };
+  const auto reference = jacobians(1e-11, sim::JacobianMethod::exact_sensitivities);
+  const auto a = jacobians(1e-8, sim::JacobianMethod::exact_sensitivities);
+  const auto b = jacobians(1e-8, sim::JacobianMethod::central_differences);
+  std::printf("\nMABEL step, rel_tol 1e-8, %ld sensitivity columns (CPU time per call)\n",
+              static_cast<long>(s.x0.size() + s.p().size()));
+  for (const auto& [name, seconds] : m) std::printf("  %-22s %10.1f ms\n", name.c_str(), 1e3 * seconds);
+  std::printf("  central differences / exact sensitivities = %.2f (target >= 5)\n", fd->second / exact->second);
+  std::printf("  against exact sensitivities at rel_tol 1e-11, max relative difference on entries > 1e-4 of their row:\n");
+  std::printf("    exact sensitivities       %.2e\n", worst_relative_difference(a, reference));
+  std::printf("    central differences h=1e-5 %.2e\n", worst_relative_difference(b, reference));
+}
+
 }  // namespace
 
-BENCHMARK_MAIN();
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  print_summary();
+  return 0;
+}

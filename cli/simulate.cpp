@@ -1,4 +1,4 @@
-// gait simulate: closed-loop simulation of a gait for a number of steps (docs/controller.md).
+// gait simulate: closed-loop simulation of a gait for a number of steps (docs/hzd-controller.md).
 #include <nlohmann/json.hpp>
 
 #include <cmath>

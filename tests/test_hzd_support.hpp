@@ -355,7 +355,10 @@ inline SensitivityCheck check_step_directions(const ClosedLoop& loop, int domain
   SensitivityCheck out;
   out.worst_excess = -1.0;
   for (int i = 0; i < rows; ++i) {
-    const double scale = R.row(i).cwiseAbs().maxCoeff();
+    // A row whose entries are all tiny is integration noise (acc.normal_force with F_min = 0 only
+    // integrates the overshoot of F_N below 0 at liftoff): its row scale is floored at 1e-4, so
+    // that entries below negligible · 1e-4 count as negligible in absolute terms too.
+    const double scale = std::max(R.row(i).cwiseAbs().maxCoeff(), 1e-4);
     for (Eigen::Index c = 0; c < nd; ++c) {
       const double r = std::abs(R(i, c));
       if (r == 0.0 || r <= negligible * scale) continue;

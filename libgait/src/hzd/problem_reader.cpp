@@ -16,7 +16,7 @@ void check_keys(const robot::detail::TableReader& table, std::initializer_list<c
     std::string list;
     for (const auto& a : ok) list += (list.empty() ? "" : ", ") + a;
     throw DataError(robot::detail::format_error(table.context().file, line, table.child_path(name),
-                                                "unknown key (allowed here: " + list + "; see docs/problem-files.md)"));
+                                                "unknown key (allowed here: " + list + "; see docs/hzd-controller.md)"));
   }
 }
 

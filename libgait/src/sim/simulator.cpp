@@ -1,7 +1,7 @@
 #include <cvodes/cvodes.h>
 #include <nvector/nvector_serial.h>
 #include <sundials/sundials_context.h>
-#include <sunlinsol/sunlinsol_dense.h>
+#include <sundials/sundials_linearsolver.h>
 #include <sunmatrix/sunmatrix_dense.h>
 
 #include <algorithm>
@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <exception>
 #include <limits>
+#include <memory>
 #include <string>
 #include <utility>
 
@@ -55,6 +56,137 @@ void require_shape(const MatrixXd& m, Index rows, Index cols, const char* what) 
 }
 
 Eigen::Map<VectorXd> as_eigen(N_Vector v, Index n) { return {N_VGetArrayPointer(v), n}; }
+
+/// Dense direct solver for CVODES's Newton matrices A = I − γ ∂f/∂x that uses the structure of
+/// hybrid closed loops: states with zero flow (correction memory: zero rows of ∂f/∂x, so rows of
+/// A that are unit rows) and states nothing depends on (integrals: zero columns). With R the
+/// former, Z the latter and C the rest, A x = b splits into
+///   x_R = b_R / A_RR,  A_CC x_C = b_C − A_CR x_R,  x_Z = (b_Z − A_ZC x_C − A_ZR x_R) / A_ZZ
+/// (A_RR, A_ZZ diagonal): one LU of the core block instead of the whole matrix. The structure is
+/// read from the exact zeros of A at every setup, so any HybridSystem works (with no structure,
+/// C is everything). With sensitivities this solve runs once per column and Newton iteration.
+class StructuredDenseSolver {
+ public:
+  explicit StructuredDenseSolver(Index n) : n_(n), lu_(n, n), work_(n), rhs_(n), pivots_(static_cast<size_t>(n)) {
+    core_.reserve(static_cast<size_t>(n));
+    row_free_.reserve(static_cast<size_t>(n));
+    col_free_.reserve(static_cast<size_t>(n));
+  }
+
+  /// Classifies the states and factors A_CC by partial pivoting. Returns SUNLS_LUFACT_FAIL
+  /// (recoverable: CVODES retries with a smaller step) for a singular matrix.
+  int setup(const double* a) {
+    auto A = [&](Index i, Index j) { return a[i + j * n_]; };
+    core_.clear();
+    row_free_.clear();
+    col_free_.clear();
+    for (Index k = 0; k < n_; ++k) {
+      bool zero_row = true, zero_col = true;
+      for (Index j = 0; j < n_ && (zero_row || zero_col); ++j) {
+        if (j == k) continue;
+        if (A(k, j) != 0.0) zero_row = false;
+        if (A(j, k) != 0.0) zero_col = false;
+      }
+      if ((zero_row || zero_col) && A(k, k) == 0.0) return SUNLS_LUFACT_FAIL;
+      (zero_row ? row_free_ : zero_col ? col_free_ : core_).push_back(static_cast<int>(k));
+    }
+    const Index c = static_cast<Index>(core_.size());
+    for (Index j = 0; j < c; ++j)
+      for (Index i = 0; i < c; ++i) lu_(i, j) = A(core_[static_cast<size_t>(i)], core_[static_cast<size_t>(j)]);
+    for (Index k = 0; k < c; ++k) {
+      Index pivot = k;
+      for (Index i = k + 1; i < c; ++i)
+        if (std::abs(lu_(i, k)) > std::abs(lu_(pivot, k))) pivot = i;
+      pivots_[static_cast<size_t>(k)] = static_cast<int>(pivot);
+      if (lu_(pivot, k) == 0.0) return SUNLS_LUFACT_FAIL;
+      if (pivot != k)
+        for (Index j = 0; j < c; ++j) std::swap(lu_(k, j), lu_(pivot, j));
+      const double inverse = 1.0 / lu_(k, k);
+      for (Index i = k + 1; i < c; ++i) lu_(i, k) *= inverse;
+      for (Index j = k + 1; j < c; ++j) {
+        const double u = lu_(k, j);
+        if (u == 0.0) continue;
+        for (Index i = k + 1; i < c; ++i) lu_(i, j) -= lu_(i, k) * u;
+      }
+    }
+    return SUNLS_SUCCESS;
+  }
+
+  /// x = A⁻¹ b for the A of the last setup (x and b may alias).
+  void solve(const double* a, double* x, const double* b) {
+    auto A = [&](Index i, Index j) { return a[i + j * n_]; };
+    for (int k : row_free_) work_[k] = b[k] / A(k, k);
+    const Index c = static_cast<Index>(core_.size());
+    for (Index i = 0; i < c; ++i) {
+      const int row = core_[static_cast<size_t>(i)];
+      double r = b[row];
+      for (int k : row_free_) r -= A(row, k) * work_[k];
+      rhs_(i) = r;
+    }
+    for (Index k = 0; k < c; ++k) {
+      const Index pivot = pivots_[static_cast<size_t>(k)];
+      if (pivot != k) std::swap(rhs_(k), rhs_(pivot));
+    }
+    for (Index j = 0; j < c; ++j) {
+      const double v = rhs_(j);
+      if (v != 0.0)
+        for (Index i = j + 1; i < c; ++i) rhs_(i) -= lu_(i, j) * v;
+    }
+    for (Index j = c - 1; j >= 0; --j) {
+      rhs_(j) /= lu_(j, j);
+      const double v = rhs_(j);
+      if (v != 0.0)
+        for (Index i = 0; i < j; ++i) rhs_(i) -= lu_(i, j) * v;
+    }
+    for (Index i = 0; i < c; ++i) work_[core_[static_cast<size_t>(i)]] = rhs_(i);
+    for (int z : col_free_) {
+      double r = b[z];
+      for (int j : core_) r -= A(z, j) * work_[j];
+      for (int k : row_free_) r -= A(z, k) * work_[k];
+      work_[z] = r / A(z, z);
+    }
+    for (Index k = 0; k < n_; ++k) x[k] = work_[k];
+  }
+
+  /// The SUNDIALS linear-solver object delegating to this one (freed by SUNLinSolFree).
+  SUNLinearSolver make(SUNContext context) {
+    SUNLinearSolver s = SUNLinSolNewEmpty(context);
+    if (s == nullptr) return nullptr;
+    s->content = this;
+    s->ops->gettype = [](SUNLinearSolver) { return SUNLINEARSOLVER_DIRECT; };
+    s->ops->getid = [](SUNLinearSolver) { return SUNLINEARSOLVER_CUSTOM; };
+    s->ops->initialize = [](SUNLinearSolver) { return static_cast<int>(SUNLS_SUCCESS); };
+    s->ops->setup = [](SUNLinearSolver self, SUNMatrix m) {
+      auto& solver = *static_cast<StructuredDenseSolver*>(self->content);
+      solver.last_flag_ = solver.setup(SUNDenseMatrix_Data(m));
+      return static_cast<int>(solver.last_flag_);
+    };
+    s->ops->solve = [](SUNLinearSolver self, SUNMatrix m, N_Vector x, N_Vector b, sunrealtype) {
+      auto& solver = *static_cast<StructuredDenseSolver*>(self->content);
+      solver.solve(SUNDenseMatrix_Data(m), N_VGetArrayPointer(x), N_VGetArrayPointer(b));
+      return static_cast<int>(SUNLS_SUCCESS);
+    };
+    s->ops->lastflag = [](SUNLinearSolver self) {
+      return static_cast<sunindextype>(static_cast<StructuredDenseSolver*>(self->content)->last_flag_);
+    };
+    s->ops->free = [](SUNLinearSolver self) {
+      if (self == nullptr) return static_cast<int>(SUNLS_SUCCESS);
+      self->content = nullptr;
+      SUNLinSolFreeEmpty(self);
+      return static_cast<int>(SUNLS_SUCCESS);
+    };
+    return s;
+  }
+
+ private:
+  Index n_;
+  MatrixXd lu_;
+  VectorXd work_;
+  VectorXd rhs_;  ///< right-hand side and solution of the core system
+  std::vector<int> pivots_;
+  std::vector<int> core_, row_free_, col_free_;
+  int last_flag_ = SUNLS_SUCCESS;
+};
 
 }  // namespace
 
@@ -125,6 +257,7 @@ struct Simulator::Impl {
   N_Vector y = nullptr;
   N_Vector* yS = nullptr;
   SUNMatrix jacobian_matrix = nullptr;
+  std::unique_ptr<StructuredDenseSolver> structured_solver;
   SUNLinearSolver linear_solver = nullptr;
   bool initialized = false;
   bool sens_initialized = false;
@@ -191,7 +324,8 @@ struct Simulator::Impl {
         if (yS == nullptr) throw gait::Error(ExitCode::software, "N_VCloneVectorArray returned null");
       }
       jacobian_matrix = SUNDenseMatrix(n, n, context);
-      linear_solver = SUNLinSol_Dense(y, jacobian_matrix, context);
+      structured_solver = std::make_unique<StructuredDenseSolver>(n);
+      linear_solver = structured_solver->make(context);
       if (jacobian_matrix == nullptr || linear_solver == nullptr)
         throw gait::Error(ExitCode::software, "dense matrix or linear solver creation failed");
     } catch (...) {

@@ -1,7 +1,7 @@
 #pragma once
 /// The closed-loop hybrid system of a robot under its HZD controller (seed 001 §III-C–III-K;
 /// SPEC §3), as a gait::sim::HybridSystem, with exact flow, guard and reset Jacobians by
-/// forward-mode automatic differentiation. docs/controller.md describes it in full.
+/// forward-mode automatic differentiation. docs/hzd-controller.md describes it in full.
 ///
 /// Domains: the hybrid-model domains split by their subphases, in hybrid-model order (MABEL:
 /// stance_compression, stance_decompression, flight; RABBIT: single_support).

@@ -1,5 +1,5 @@
 #pragma once
-/// What the [controller] section of a problem file says (docs/problem-files.md), checked against
+/// What the [controller] section of a problem file says (docs/hzd-controller.md), checked against
 /// the robot and its hybrid model: per hybrid-model domain the phase variable, the controlled
 /// outputs and their Bézier degree, which inputs the outputs drive and which are virtual
 /// compliances, the subphases; the feedback gains, the correction polynomials, the fall limits,
@@ -75,7 +75,7 @@ struct FallLimitDescription {
   std::vector<std::string> domains;
 };
 
-/// Settings of the smooth path-constraint integrals (accumulator states, docs/controller.md).
+/// Settings of the smooth path-constraint integrals (accumulator states, docs/hzd-controller.md).
 struct PathConstraintSettings {
   double min_normal_force = 0.0;      ///< N: ∫ max(0, F_min − F_N)² dt over contact domains
   double friction_coefficient = 1.0;  ///< μ > 0: ∫ max(0, |F_T| − μ F_N)² dt
@@ -138,7 +138,7 @@ struct HybridModelInfo {
   std::vector<Domain> domains;
 };
 
-/// Reads the [controller] section of `problem_file` (docs/problem-files.md).
+/// Reads the [controller] section of `problem_file` (docs/hzd-controller.md).
 /// Throws gait::NoInputError if the file cannot be read; gait::DataError naming
 /// "<file>:<line>: <key path>: <reason>" for a missing, unknown or mistyped key, an unknown
 /// coordinate, point, actuator, domain, guard or controller kind, a degree < 1, outputs and

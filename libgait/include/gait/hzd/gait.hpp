@@ -1,6 +1,6 @@
 #pragma once
 /// A gait: the values of the closed loop's parameter vector (gait/hzd/parameters.hpp) and an
-/// optional initial state, as written in a [gait] or [initial_gait] section (docs/problem-files.md).
+/// optional initial state, as written in a [gait] or [initial_gait] section (docs/hzd-controller.md).
 #include <Eigen/Dense>
 
 #include <optional>

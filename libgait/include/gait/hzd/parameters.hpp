@@ -1,5 +1,5 @@
 #pragma once
-/// The gait as one flat parameter vector p with named blocks (docs/controller.md, "Parameter
+/// The gait as one flat parameter vector p with named blocks (docs/hzd-controller.md, "Parameter
 /// vector"). The closed loop reads every gait quantity from p, so the simulator's sensitivities
 /// dx/dp exist for every block: Bézier coefficients, phase ranges, virtual compliance, subphase
 /// switches and the event parameters β of seed 001 eq. 82.

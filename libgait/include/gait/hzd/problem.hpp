@@ -1,5 +1,5 @@
 #pragma once
-/// A problem file (docs/problem-files.md) loaded into a closed loop and a gait:
+/// A problem file (docs/hzd-controller.md) loaded into a closed loop and a gait:
 ///   [robot]        file = robot file, relative to the problem file
 ///   [controller]   gait/hzd/controller_description.hpp
 ///   [initial_gait] or [gait]   gait/hzd/gait.hpp ([gait] wins when both are present)
