@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Builds gait and runs the whole test suite.
 #   scripts/test.sh             Release build in build/, all tests (unit, CLI, packaging)
-#   scripts/test.sh --sanitize  AddressSanitizer + UBSan build in build-asan/, unit tests
+#   scripts/test.sh --sanitize  AddressSanitizer + UBSan build in build-asan/, the tests labelled unit
+#                               (not the whole-gait integration tests: see tests/CMakeLists.txt)
 # Installs the Debian dependencies first if any is missing (needs root or sudo).
 set -euo pipefail
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -18,7 +19,8 @@ if [ "$mode" = release ]; then
   ctest --test-dir "$build" --output-on-failure -j"$jobs"
 else
   build="$here/build-asan"
-  cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DGAIT_SANITIZE=ON -DGAIT_BUILD_BENCH=OFF
+  cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DGAIT_SANITIZE=ON -DGAIT_BUILD_BENCH=OFF
   cmake --build "$build" -j"$jobs"
   # Leak checking is off: Ipopt/MUMPS and OpenMPI keep process-lifetime allocations.
   ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \

@@ -8,12 +8,23 @@ target_link_libraries(gait_test_support PUBLIC gait gait_ipopt gait_nlopt GTest:
 target_compile_definitions(gait_test_support PUBLIC
   GAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAIT_BINARY_DIR="${PROJECT_BINARY_DIR}")
 
+# Label `integration`: executables that simulate whole MABEL/RABBIT steps many times over
+# (periodic orbits, finite-difference references of step maps, solves); everything else is
+# `unit`. The sanitizer configuration runs the unit label only, because the integration tests
+# take tens of seconds each in Release and would take the better part of an hour under ASan.
+set(GAIT_INTEGRATION_TESTS test_analysis_mabel test_analysis_rabbit test_hzd_mabel test_hzd_rabbit
+    test_gaitopt_nlp)
 file(GLOB GAIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(test_source ${GAIT_TESTS})
   get_filename_component(test_name ${test_source} NAME_WE)
   add_executable(${test_name} ${test_source})
   target_link_libraries(${test_name} PRIVATE gait_test_support GTest::gtest_main)
-  gtest_discover_tests(${test_name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS unit)
+  if(test_name IN_LIST GAIT_INTEGRATION_TESTS)
+    set(test_label integration)
+  else()
+    set(test_label unit)
+  endif()
+  gtest_discover_tests(${test_name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${test_label})
 endforeach()
 
 # CLI and packaging tests are shell scripts run by CTest (tests/cli/*.sh).
