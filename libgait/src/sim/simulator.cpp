@@ -268,6 +268,7 @@ struct Simulator::Impl {
   VectorXd params;
   VectorXd x_cb, xdot_cb, g_cb;
   MatrixXd dfdx_cb, dfdp_cb;
+  MatrixXd sens_cb, sens_dot_cb;  ///< all sensitivity columns and their derivatives, n × (n + np)
   VectorXd jacobian_cache_x;
   double jacobian_cache_t = 0.0;
   int jacobian_cache_domain = -1;
@@ -294,6 +295,10 @@ struct Simulator::Impl {
     jacobian_cache_x.resize(n);
     xdot_cb.resize(n);
     dfdx_cb.resize(n, n);
+    if (options.sensitivities) {
+      sens_cb.resize(n, ns);
+      sens_dot_cb.resize(n, ns);
+    }
     dfdp_cb.resize(n, np);
     x_start.resize(n);
     x_minus.resize(n);
@@ -416,9 +421,12 @@ struct Simulator::Impl {
     auto& self = *static_cast<Impl*>(user_data);
     try {
       self.update_flow_jacobians(t, y);
+      // One matrix product for all columns (blocked, vectorised) instead of one product each.
+      for (int j = 0; j < num_sens; ++j) self.sens_cb.col(j) = as_eigen(yS[j], self.n);
+      self.sens_dot_cb.leftCols(num_sens).noalias() = self.dfdx_cb * self.sens_cb.leftCols(num_sens);
       for (int j = 0; j < num_sens; ++j) {
         auto sdot = as_eigen(ySdot[j], self.n);
-        sdot.noalias() = self.dfdx_cb * as_eigen(yS[j], self.n);
+        sdot = self.sens_dot_cb.col(j);
         if (j >= self.n) sdot += self.dfdp_cb.col(j - self.n);
       }
       return self.dfdx_cb.allFinite() && self.dfdp_cb.allFinite() ? 0 : 1;
