@@ -1,6 +1,6 @@
 // The gait NLP: exact derivatives against finite differences on both robots, the exact hybrid
-// invariance (outputs and their rates vanish at every domain's start), the phase structure, and a
-// RABBIT walking gait solved from its cold start that is periodic and meets its constraints.
+// invariance (outputs and their rates vanish at every domain's start) and the phase structure.
+// Solves are tested in test_gaitopt_acceptance.cpp.
 #include <gtest/gtest.h>
 
 #include <fstream>
@@ -13,6 +13,7 @@
 #include "gait/gaitopt/optimise.hpp"
 #include "gait/opt/derivative_check.hpp"
 #include "gait/opt/evaluator.hpp"
+#include "gait/sim/simulate.hpp"
 #include "gait/solvers/factory.hpp"
 #include "paths.hpp"
 
@@ -90,6 +91,43 @@ TEST(GaitNlp, ExactInvarianceZeroesOutputsAtEveryDomainStart) {
   }
 }
 
+// RABBIT's closed loop walks stably: letting the inverted-pendulum guess run step after step
+// (each step from where the last ended) must shrink its periodicity defect |P(z) − z| by orders of
+// magnitude, P the closed-loop step map, evaluated here by simulation independent of settle_gait.
+TEST(GaitNlp, SettlingAStableWalkingGuessMakesItNearlyPeriodic) {
+  auto problem = gaitopt::load_optimisation_problem(shipped("rabbit_walking.toml"));
+  auto& g = problem.description.initial_guess;
+  g.method = gaitopt::GuessMethod::walking;
+  g.leg_length = 0.78;
+  g.step_length = 0.36;
+  g.swing_height = 0.08;
+  g.posture = {{"q_Tor", 0.1}};
+  g.ik_start = {{"q_knee_st", 0.3}, {"q_knee_sw", 0.3}, {"q_hip_st", -0.3}, {"q_hip_sw", 0.3}, {"p_v", 0.75}};
+  const auto& cl = *problem.closed_loop;
+  const int n = cl.plant().num_coordinates();
+  const auto& st = cl.state_layout();
+  const auto phases = gaitopt::step_phases(cl);
+  auto defect = [&](const gaitopt::GaitPoint& gait) {
+    sim::SimulationOptions o;
+    o.rel_tol = 1e-10;
+    o.abs_tol = 1e-12;
+    const auto& z = gait.starts.front();
+    const auto run = sim::simulate(cl, phases[0].domain, 0.0, cl.make_state(phases[0].domain, z.head(n), z.tail(n), gait.parameters),
+                                   gait.parameters,
+                                   sim::StopCondition::at_event(phases[0].domain, phases[0].end_guard, sim::StopCondition::Side::after_reset), o);
+    EXPECT_EQ(run.stop_reason, sim::StopReason::reached_stop_event);
+    Eigen::VectorXd next(2 * n);
+    next << run.final_state.segment(st.q_offset, n), run.final_state.segment(st.dq_offset, n);
+    return (next - z).cwiseAbs().maxCoeff();
+  };
+  g.settle_steps = 0;
+  const double raw = defect(gaitopt::initial_gait(problem, problem.description.speed));
+  g.settle_steps = 20;
+  const double settled = defect(gaitopt::initial_gait(problem, problem.description.speed));
+  EXPECT_GT(raw, 0.1);
+  EXPECT_LT(settled, 1e-2 * raw);
+}
+
 TEST(GaitNlp, EncodeDecodeRoundTrip) {
   const auto l = load("mabel_running.toml");
   const Eigen::VectorXd w = l.nlp->problem().initial_point();
@@ -141,23 +179,6 @@ TEST(GaitNlp, MabelJacobianMatchesFiniteDifferencesAlongRandomDirections) {
     const double df = grad.dot(v), dfd = (fp - fm) / (2 * h);
     EXPECT_NEAR(df, dfd, 1e-3 * std::max({std::abs(df), std::abs(dfd), 1.0})) << "objective, direction " << trial;
   }
-}
-
-// RABBIT walking from the cold-start heuristic: a periodic gait at the target speed that meets its
-// constraints, checked by simulating one step of the result (single shooting).
-TEST(GaitNlp, RabbitWalkingSolvesFromColdStart) {
-  auto problem = gaitopt::load_optimisation_problem(shipped("rabbit_walking.toml"));
-  const double speed = problem.description.speed;
-  const gaitopt::GaitPoint start = gaitopt::initial_gait(problem, speed);
-  const gaitopt::GaitNlp nlp(problem.closed_loop, problem.description, speed, start);
-  auto solver = solvers::make_solver("ipopt");
-  gaitopt::OptimiseOptions options;
-  options.max_time = 120.0;
-  const auto result = gaitopt::optimise(nlp, *solver, options, gaitopt::default_criteria(problem.description));
-  ASSERT_TRUE(result.converged()) << opt::to_string(result.solve.status) << " " << result.solve.solver_status;
-  for (const auto& c : result.acceptance.checks) EXPECT_TRUE(c.passed) << c.name << ": " << c.detail;
-  EXPECT_LT(result.acceptance.metrics.periodicity_error, 1e-6);
-  EXPECT_NEAR(result.acceptance.metrics.speed, speed, 0.01 * speed);
 }
 
 }  // namespace

@@ -89,6 +89,7 @@ leg_length = 0.78
 step_length = 0.3
 swing_height = 0.06
 posture = { q_Tor = 0.1 }
+settle_steps = 3
 )");
   const auto problem = load_optimisation_problem(path);
   const auto& d = problem.description;
@@ -118,6 +119,7 @@ posture = { q_Tor = 0.1 }
   EXPECT_DOUBLE_EQ(std::get<double>(d.solver.options.at("xtol_rel")), 1e-6);
   EXPECT_DOUBLE_EQ(d.simulation.rel_tol, 1e-7);
   EXPECT_EQ(d.initial_guess.method, gait::gaitopt::GuessMethod::walking);
+  EXPECT_EQ(d.initial_guess.settle_steps, 3);
   EXPECT_DOUBLE_EQ(d.initial_guess.step_length, 0.3);
   ASSERT_EQ(d.initial_guess.posture.size(), 1u);
   EXPECT_EQ(d.initial_guess.posture[0].first, "q_Tor");
@@ -187,6 +189,8 @@ INSTANTIATE_TEST_SUITE_P(
                 "optimisation\\.initial_guess\\.posture", "'q_elbow' is not a generalised coordinate"},
         BadCase{"phase_end", "[optimisation]\nspeed = 1.0\n[optimisation.constraints]\nphase_end = 1.5\n",
                 "optimisation\\.constraints\\.phase_end", "must lie in (0.5, 1]"},
+        BadCase{"settle_steps", "[optimisation]\nspeed = 1.0\n[optimisation.initial_guess]\nsettle_steps = 2.5\n",
+                "optimisation\\.initial_guess\\.settle_steps", "must be an integer 0..10000"},
         BadCase{"missing_section", "", "\\(top level\\)", "no [optimisation] section"}),
     [](const ::testing::TestParamInfo<BadCase>& info) { return std::string(info.param.name); });
 

@@ -264,7 +264,7 @@ void read_simulation(TableReader& t, SimulationSettings& s) {
 
 void read_guess(TableReader& t, const hzd::ClosedLoop& cl, GuessSettings& g) {
   hzd::check_keys(t, {"method", "hip", "stance_toe", "swing_toe", "leg_length", "leg_stiffness", "flight_fraction",
-                      "step_length", "swing_height", "trailing_retraction", "posture", "ik_start"});
+                      "step_length", "swing_height", "trailing_retraction", "posture", "ik_start", "settle_steps"});
   const auto& robot = cl.plant().description();
   const std::string method = t.optional_string("method").value_or("gait");
   if (method == "slip")
@@ -304,6 +304,12 @@ void read_guess(TableReader& t, const hzd::ClosedLoop& cl, GuessSettings& g) {
     t.fail("swing_height", "must lie in [0, leg_length)");
   if (heuristic && !(g.trailing_retraction >= 0.0 && g.trailing_retraction < g.leg_length))
     t.fail("trailing_retraction", "must lie in [0, leg_length)");
+  if (t.has("settle_steps")) {
+    const double steps = t.optional_number("settle_steps").value_or(0.0);
+    if (steps != std::floor(steps) || steps < 0 || steps > 10000) t.fail("settle_steps", "must be an integer 0..10000");
+    g.settle_steps = static_cast<int>(steps);
+  }
+  t.mark_used("settle_steps");
   g.posture = coordinate_values(t, "posture", robot);
   g.ik_start = coordinate_values(t, "ik_start", robot);
 }

@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <sstream>
 
 #include "../robot/toml_reader.hpp"
@@ -96,7 +97,8 @@ void impose_invariance(const hzd::ClosedLoop& cl, const Phase& phase, const Eige
 }
 
 GaitPoint chain_phases(const hzd::ClosedLoop& cl, const std::vector<Phase>& phases, const sim::SimulationOptions& options,
-                       Eigen::VectorXd parameters, const Eigen::VectorXd& start, int first, bool exact) {
+                       Eigen::VectorXd parameters, const Eigen::VectorXd& start, int first, bool exact,
+                       Eigen::VectorXd* end_state) {
   const int K = static_cast<int>(phases.size());
   const int n = cl.plant().num_coordinates();
   const auto& st = cl.state_layout();
@@ -122,7 +124,30 @@ GaitPoint chain_phases(const hzd::ClosedLoop& cl, const std::vector<Phase>& phas
     z << x_plus.segment(st.q_offset, n), x_plus.segment(st.dq_offset, n);
   }
   g.parameters = parameters;
+  if (end_state) *end_state = z;
   return g;
+}
+
+int settle_gait(const hzd::ClosedLoop& cl, const std::vector<Phase>& phases, const sim::SimulationOptions& options,
+                bool exact, int steps, GaitPoint& gait) {
+  int done = 0;
+  for (; done < steps; ++done) {
+    Eigen::VectorXd next;
+    GaitPoint stepped;
+    try {
+      stepped = chain_phases(cl, phases, options, gait.parameters, gait.starts.front(), 0, exact, &next);
+    } catch (const ConfigError&) {
+      break;  // the last complete step is kept
+    }
+    const double change = (next - gait.starts.front()).cwiseAbs().maxCoeff();
+    gait = std::move(stepped);
+    if (!std::isfinite(change)) break;
+    gait.starts.front() = next;
+    if (change <= 1e-10) break;
+  }
+  // The starts of the later phases follow the (possibly moved) first one.
+  if (done > 0) gait = chain_phases(cl, phases, options, gait.parameters, gait.starts.front(), 0, exact);
+  return done;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -559,6 +584,48 @@ GaitPoint gait_from_reference(const OptimisationProblem& problem, const std::vec
   return g;
 }
 
+sim::SimulationOptions guess_simulation_options(const OptimisationDescription& d) {
+  sim::SimulationOptions o;
+  o.rel_tol = d.simulation.rel_tol;
+  o.abs_tol = d.simulation.abs_tol;
+  o.t_max = d.simulation.max_phase_time;
+  o.max_events = 1;
+  o.max_num_steps = 20000;
+  o.record_trajectory = false;
+  o.record_events = false;
+  return o;
+}
+
+void settle(const OptimisationProblem& problem, const std::vector<Phase>& phases, bool exact, GaitPoint& g,
+            GuessReport* report) {
+  const int steps = problem.description.initial_guess.settle_steps;
+  if (steps <= 0) return;
+  const int n = problem.plant->num_coordinates();
+  const sim::SimulationOptions o = guess_simulation_options(problem.description);
+  // Periodicity defect before and after: the start of the next step against this one's.
+  auto defect = [&](const GaitPoint& gait) {
+    Eigen::VectorXd next;
+    try {
+      chain_phases(*problem.closed_loop, phases, o, gait.parameters, gait.starts.front(), 0, exact, &next);
+    } catch (const ConfigError&) {
+      return std::numeric_limits<double>::infinity();
+    }
+    return (next - gait.starts.front()).cwiseAbs().maxCoeff();
+  };
+  const double before = defect(g);
+  GaitPoint settled = g;
+  const int done = settle_gait(*problem.closed_loop, phases, o, exact, steps, settled);
+  const double after = defect(settled);
+  (void)n;
+  if (after < before) g = std::move(settled);
+  if (report) {
+    std::ostringstream note;
+    note << "settling: " << done << " closed-loop steps, periodicity defect " << before << " -> " << after
+         << (after < before ? "" : " (kept the unsettled start)");
+    report->notes.push_back(note.str());
+  }
+}
+
 }  // namespace
 
 GaitPoint initial_gait(const OptimisationProblem& problem, double target_speed, GuessReport* report) {
@@ -641,6 +708,7 @@ GaitPoint initial_gait(const OptimisationProblem& problem, double target_speed, 
       }
     }
     if (changed) g = chain_phases(cl, phases, o, g.parameters, g.starts[static_cast<size_t>(first)], first, exact);
+    settle(problem, phases, exact, g, report);
     return g;
   }
   const ReferenceMotion motion = method == GuessMethod::slip ? slip_motion(problem, phases, target_speed)
@@ -652,6 +720,7 @@ GaitPoint initial_gait(const OptimisationProblem& problem, double target_speed, 
   GaitPoint g = gait_from_reference(problem, phases, motion, report);
   for (size_t k = 0; k < phases.size(); ++k)
     if (phases[k].first_of_domain) impose_invariance(cl, phases[k], g.starts[k], exact, g.parameters);
+  settle(problem, phases, exact, g, report);
   return g;
 }
 

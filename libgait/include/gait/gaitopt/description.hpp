@@ -147,6 +147,9 @@ struct GuessSettings {
   double trailing_retraction = 0.05;  ///< m: how much shorter the old stance leg is at touchdown (slip)
   std::vector<std::pair<std::string, double>> posture;   ///< coordinate → held value (e.g. q_Tor)
   std::vector<std::pair<std::string, double>> ik_start;  ///< coordinate → first IK iterate
+  /// Closed-loop steps simulated from the guess before solving, each starting where the last
+  /// ended (settle_gait in initial_guess.hpp); 0 = off.
+  int settle_steps = 0;
 };
 
 struct OptimisationDescription {

@@ -61,11 +61,23 @@ struct GuessReport {
 
 /// The gait of `parameters` simulated through one step from `start` (2n) in phase `first` (other
 /// phases start where the previous ended; `options` as GaitNlp::simulation_options(false)). With `exact`, θ⁺ and α₀, α₁ of each domain are
-/// re-imposed from its first phase's start. Throws gait::ConfigError naming the phase if one
-/// does not reach its guard (a fall, the time limit, an integrator failure).
+/// re-imposed from its first phase's start. If `end_state` is given it receives the post-reset
+/// state (q, q̇) (2n) after the last phase, i.e. the start of the next step. Throws
+/// gait::ConfigError naming the phase if one does not reach its guard (a fall, the time limit, an
+/// integrator failure).
 GaitPoint chain_phases(const hzd::ClosedLoop& closed_loop, const std::vector<Phase>& phases,
                        const sim::SimulationOptions& options, Eigen::VectorXd parameters,
-                       const Eigen::VectorXd& start, int first, bool exact);
+                       const Eigen::VectorXd& start, int first, bool exact, Eigen::VectorXd* end_state = nullptr);
+
+/// Lets a starting gait settle onto the closed loop's own periodic motion: up to `steps` times,
+/// one step is simulated from the first phase's start (chain_phases, invariance re-imposed) and
+/// the next step starts from where it ended, z ← Δ(x⁻(z)). Stops early when the step map has
+/// converged (max |Δz| ≤ 1e-10) or a step fails (the last complete step is kept). For a stable
+/// closed loop this removes the periodicity violation of a heuristic guess before the solver
+/// starts; an unstable one is left after the first steps that still complete. Returns the number
+/// of steps simulated.
+int settle_gait(const hzd::ClosedLoop& closed_loop, const std::vector<Phase>& phases,
+                const sim::SimulationOptions& options, bool exact, int steps, GaitPoint& gait);
 
 /// The starting gait of the problem's initial-guess method at the target speed.
 /// Throws gait::ConfigError (with the reason) when the heuristic cannot build one.
