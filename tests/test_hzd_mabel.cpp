@@ -301,10 +301,12 @@ TEST_F(MabelRunning, StepSensitivitiesMatchCentralDifferencesAcrossLiftoffAndTou
                                                          hzd::testing::tight_options(), 1e-4, 1e-4);
   EXPECT_LT(check.worst_resolved, 1e-5) << check.worst_entry;
   EXPECT_LE(check.worst_excess, 0.0) << check.excess_entry;
-  // Not vacuous: the differences resolve to a tenth of the tolerance a good part of the entries
-  // (measured: 61 of 243; the others are within 1e-4 of their row's largest entry in relative
-  // size, where 1e-12 integration noise over h = 1e-4 is already 1e-4 of the entry, and are held
-  // to the second bound above).
+  // Not vacuous: the differences resolve a good part of the entries to a tenth of the tolerance
+  // (measured: 62 of 237). For the others |D_h − D_2h| exceeds 1e-6 of the entry — integration
+  // noise (~1e-8 of the row's largest entry at rel_tol 1e-12 and h = 1e-4) on the smaller entries,
+  // or curvature of the step map on a scale below h — and they are held to the second bound.
+  RecordProperty("resolved", check.resolved);
+  RecordProperty("significant", check.significant);
   EXPECT_GE(check.resolved, 0.2 * check.significant) << check.resolved << " of " << check.significant;
   EXPECT_GE(check.resolved, 40);
   // The step map depends on every parameter block (none is silently ignored by the closed loop).
