@@ -389,7 +389,8 @@ void register_simulate(CLI::App& app, Commands& commands) {
                   "NAME=VALUE added to a parameter (e.g. beta.torso_offset) or a state entry (e.g. dq.q_Tor)");
   sub->add_option("-o,--output", options->output, "Trajectory file: .csv, or .h5 (a gait table with the segments)");
   sub->add_flag("--json", options->json, "Print the summary as JSON");
-  sub->add_option("-c,--controller", options->controller, "Controller overriding [controller].kind (io_linearization, pd)");
+  sub->add_option("-c,--controller", options->controller, "Controller overriding [controller].kind")
+      ->check(CLI::IsMember(hzd::controller_kinds()));
   sub->add_flag("--no-correction", options->no_correction, "Switch the correction polynomials off");
   sub->add_option("--rtol", options->rel_tol, "CVODES relative tolerance")->check(CLI::PositiveNumber);
   sub->add_option("--atol", options->abs_tol, "CVODES absolute tolerance")->check(CLI::PositiveNumber);

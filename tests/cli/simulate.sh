@@ -77,6 +77,10 @@ fi
 [ $rc -eq 64 ] || fail "unknown perturbation: expected 64, got $rc"
 "$gait" simulate "$problem" --perturb dq.q_Tor=fast >/dev/null 2>&1; rc=$?
 [ $rc -eq 64 ] || fail "perturbation value: expected 64, got $rc"
+"$gait" simulate "$problem" --controller no_such_law >/dev/null 2>&1; rc=$?
+[ $rc -eq 64 ] || fail "unknown controller: expected 64, got $rc"
+"$gait" simulate "$problem" --controller pd --no-correction --rtol 1e-6 --atol 1e-8 >/dev/null 2>&1 \
+  || fail "pd without correction polynomials exited $?"
 "$gait" simulate "$src/problems/no_such_problem.toml" >/dev/null 2>&1; rc=$?
 [ $rc -eq 66 ] || fail "missing problem: expected 66, got $rc"
 "$gait" simulate "$work/no_such_gait.h5" >/dev/null 2>&1; rc=$?
