@@ -34,7 +34,7 @@ struct VirtualComplianceDescription {
   double damping = 0.0;       ///< ≥ 0, same unit as k_vc per second
 };
 
-/// Swing-foot clearance target of a domain: clearance(s) = height · 4 s (1 − s) for 0 ≤ s ≤ 1
+/// Swing-foot clearance target of a domain: clearance(s) = 16 height s² (1 − s)² for 0 < s < 1
 /// (0 outside), compared with the height of `point`.
 struct ClearanceDescription {
   std::string point;
