@@ -23,6 +23,8 @@ using namespace gait;
 using namespace gait::analysis;
 namespace t = gait::analysis::testing;
 
+// The orbit search from the hand-built gait dominates the cost (~10 s CPU), and CTest runs every
+// test in its own process, so the checks are grouped into two tests that share one search each.
 class MabelOrbit : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
@@ -43,12 +45,20 @@ class MabelOrbit : public ::testing::Test {
   static std::unique_ptr<GaitSource> source_;
   static std::unique_ptr<PeriodicOrbit> orbit_;
   static std::unique_ptr<PoincareStep> at_fixed_point_;
+
+  static void check_NewtonFindsAPeriodicRunningOrbit();
+  static void check_FullOrderJacobianMatchesCentralDifferences();
+  static void check_EventParameterJacobianMatchesCentralDifferences();
+  static void check_RestrictedMapMatchesCentralDifferencesAndSharesTheSpectrum();
+  static void check_LqrWithRememberedSectionOffsetSolvesTheDare();
+  static void check_PerturbedRunWithGammaBetaDecaysAtTheClosedLoopRate();
 };
 std::unique_ptr<GaitSource> MabelOrbit::source_;
 std::unique_ptr<PeriodicOrbit> MabelOrbit::orbit_;
 std::unique_ptr<PoincareStep> MabelOrbit::at_fixed_point_;
 
-TEST_F(MabelOrbit, NewtonFindsAPeriodicRunningOrbit) {
+void MabelOrbit::check_NewtonFindsAPeriodicRunningOrbit() {
+  SCOPED_TRACE("NewtonFindsAPeriodicRunningOrbit");
   ASSERT_TRUE(orbit_->converged) << orbit_->newton.message;
   ASSERT_TRUE(at_fixed_point_->returned);
   EXPECT_LT((at_fixed_point_->z_next - orbit_->fixed_point).cwiseAbs().maxCoeff(), 1e-7);
@@ -57,13 +67,15 @@ TEST_F(MabelOrbit, NewtonFindsAPeriodicRunningOrbit) {
   EXPECT_GT(orbit_->step_length, 0.0);
 }
 
-TEST_F(MabelOrbit, FullOrderJacobianMatchesCentralDifferences) {
+void MabelOrbit::check_FullOrderJacobianMatchesCentralDifferences() {
+  SCOPED_TRACE("FullOrderJacobianMatchesCentralDifferences");
   ASSERT_TRUE(orbit_->converged);
   const Eigen::MatrixXd F = t::central_differences(*orbit_->map, orbit_->fixed_point, 3e-5);
   EXPECT_LT(t::relative_difference_of(at_fixed_point_->A, F), 1e-5) << at_fixed_point_->A << "\n\n" << F;
 }
 
-TEST_F(MabelOrbit, EventParameterJacobianMatchesCentralDifferences) {
+void MabelOrbit::check_EventParameterJacobianMatchesCentralDifferences() {
+  SCOPED_TRACE("EventParameterJacobianMatchesCentralDifferences");
   ASSERT_TRUE(orbit_->converged);
   PoincareMap& map = *orbit_->map;
   const int P = map.num_parameters();
@@ -82,7 +94,8 @@ TEST_F(MabelOrbit, EventParameterJacobianMatchesCentralDifferences) {
   EXPECT_LT(t::relative_difference_of(at_fixed_point_->B, F), 1e-5) << at_fixed_point_->B << "\n\n" << F;
 }
 
-TEST_F(MabelOrbit, RestrictedMapMatchesCentralDifferencesAndSharesTheSpectrum) {
+void MabelOrbit::check_RestrictedMapMatchesCentralDifferencesAndSharesTheSpectrum() {
+  SCOPED_TRACE("RestrictedMapMatchesCentralDifferencesAndSharesTheSpectrum");
   ASSERT_TRUE(orbit_->converged);
   ASSERT_TRUE(orbit_->restricted.has_value());
   PoincareMap& map = *orbit_->map;
@@ -112,7 +125,8 @@ TEST_F(MabelOrbit, RestrictedMapMatchesCentralDifferencesAndSharesTheSpectrum) {
   }
 }
 
-TEST_F(MabelOrbit, LqrWithRememberedSectionOffsetSolvesTheDare) {
+void MabelOrbit::check_LqrWithRememberedSectionOffsetSolvesTheDare() {
+  SCOPED_TRACE("LqrWithRememberedSectionOffsetSolvesTheDare");
   ASSERT_TRUE(orbit_->converged);
   const EventLqr lqr = design_event_lqr(*orbit_);
   // θ_sc→sd's offset moves S_sc→sd itself, so the design state carries it one step.
@@ -125,7 +139,8 @@ TEST_F(MabelOrbit, LqrWithRememberedSectionOffsetSolvesTheDare) {
   EXPECT_LT(t::spectral_radius(lqr.A + lqr.B * lqr.K), 1.0);
 }
 
-TEST_F(MabelOrbit, PerturbedRunWithGammaBetaDecaysAtTheClosedLoopRate) {
+void MabelOrbit::check_PerturbedRunWithGammaBetaDecaysAtTheClosedLoopRate() {
+  SCOPED_TRACE("PerturbedRunWithGammaBetaDecaysAtTheClosedLoopRate");
   ASSERT_TRUE(orbit_->converged);
   const EventLqr lqr = design_event_lqr(*orbit_);
   const Eigen::VectorXcd lambda = (lqr.A + lqr.B * lqr.K).eigenvalues();
@@ -148,6 +163,18 @@ TEST_F(MabelOrbit, PerturbedRunWithGammaBetaDecaysAtTheClosedLoopRate) {
   }
   ASSERT_GE(count, 3);
   EXPECT_NEAR(sum / count, rho, 0.2 * rho);
+}
+
+TEST_F(MabelOrbit, PoincareMapOfTheRunningOrbit) {
+  check_NewtonFindsAPeriodicRunningOrbit();
+  check_FullOrderJacobianMatchesCentralDifferences();
+  check_EventParameterJacobianMatchesCentralDifferences();
+  check_RestrictedMapMatchesCentralDifferencesAndSharesTheSpectrum();
+}
+
+TEST_F(MabelOrbit, EventBasedOuterLoop) {
+  check_LqrWithRememberedSectionOffsetSolvesTheDare();
+  check_PerturbedRunWithGammaBetaDecaysAtTheClosedLoopRate();
 }
 
 }  // namespace

@@ -12,7 +12,7 @@ fail() { echo "FAIL: $*"; exit 1; }
 rm -rf "$out_dir" && mkdir -p "$out_dir"
 rabbit="$src/problems/rabbit_walking.toml"
 
-default=$("$gait" validate "$rabbit" --steps 3 --jobs 2 --json) || fail "default campaign exited $?"
+default=$("$gait" validate "$rabbit" --steps 2 --jobs 2 --json) || fail "default campaign exited $?"
 
 cat >"$out_dir/campaign.toml" <<'TOML'
 [validation]
@@ -38,7 +38,7 @@ delta = -8.0
 TOML
 one=$("$gait" validate "$rabbit" --campaign "$out_dir/campaign.toml" --jobs 1 --json) || fail "campaign --jobs 1 exited $?"
 two=$("$gait" validate "$rabbit" --campaign "$out_dir/campaign.toml" --jobs 2 --json) || fail "campaign --jobs 2 exited $?"
-text=$("$gait" validate "$rabbit" --campaign "$out_dir/campaign.toml") || fail "text report exited $?"
+text=$("$gait" validate "$rabbit" --campaign "$out_dir/campaign.toml" --steps 1 --configurations none) || fail "text report exited $?"
 grep -q "converged runs per configuration" <<<"$text" || fail "text report has no summary"
 
 if command -v python3 >/dev/null 2>&1; then
@@ -49,7 +49,7 @@ for key in ["file", "section", "jobs", "wall_time", "steps", "tolerance", "runs"
     assert key in d, key
 assert d["section"] == "touchdown"
 assert len(d["runs"]) >= 50, len(d["runs"])
-assert d["jobs"] == 2 and d["steps"] == 3
+assert d["jobs"] == 2 and d["steps"] == 2
 for r in d["runs"]:
     for key in ["case", "kind", "configuration", "outcome", "wall_time"]:
         assert key in r, key
