@@ -5,7 +5,8 @@
 //   cmake --build build --target bench_gaitopt -j2 && build/bin/bench_gaitopt
 //
 // Counters: iterations, model points (distinct NLP points simulated, finite-difference steps
-// included), seconds per point, final cost, largest violation, converged (1/0).
+// included), seconds per point, final cost, largest violation, converged (1/0). The evaluation
+// benchmarks alone (seconds): --benchmark_filter=Evaluation. Results: docs/optimisation.md.
 #include <benchmark/benchmark.h>
 
 #include <fstream>
@@ -42,7 +43,9 @@ void solve(benchmark::State& state, const char* problem_file, opt::DerivativeMod
   auto solver = solvers::make_solver(s.problem.description.solver.name);
   gaitopt::OptimiseOptions options;
   options.derivatives = mode;
-  options.max_time = 1800.0;
+  // A cap, so that a solve that does not converge (MABEL, docs/optimisation.md "Status") ends; the
+  // label says which status it ended with.
+  options.max_time = 900.0;
   opt::SolveResult last;
   for (auto _ : state) {
     last = solver->solve(s.nlp->problem(), gaitopt::solver_options(s.problem.description, options));

@@ -269,6 +269,10 @@ opt::SolveResult IpoptSolver::solve(const opt::Problem& problem, const opt::Solv
   set_option(*app, "hessian_approximation", std::string("limited-memory"));
   set_option(*app, "linear_solver", std::string("mumps"));
   set_option(*app, "derivative_test", std::string(options.derivative_test ? "first-order" : "none"));
+  // Ipopt checks at the starting point moved at random by up to this much (default 10, in solver
+  // scaling); a simulation-based problem need not even evaluate there (Ipopt then gives up with
+  // "f could not be evaluated at reference point"). The check belongs at the starting point.
+  if (options.derivative_test) set_option(*app, "point_perturbation_radius", 0.0);
   for (const auto& [name, value] : options.solver_specific) set_option(*app, name, value);
 
   DerivativeTestJournal* capture = nullptr;
