@@ -68,7 +68,9 @@ opt::SolverDerivativeTest parse_derivative_test(const std::string& text, const o
     int row = 0, col = 0;
     double given = 0, estimate = 0, relative = 0;
     std::string function;
-    if (std::sscanf(line.c_str(), "* grad_f[%d] = %lf v ~ %lf [%lf]", &col, &given, &estimate, &relative) == 4) {
+    // Ipopt 3.11 marks gradient entries with "v" in some builds and not in others (Debian's: not).
+    if (std::sscanf(line.c_str(), "* grad_f[%d] = %lf v ~ %lf [%lf]", &col, &given, &estimate, &relative) == 4 ||
+        std::sscanf(line.c_str(), "* grad_f[%d] = %lf ~ %lf [%lf]", &col, &given, &estimate, &relative) == 4) {
       function = "objective";
     } else if (std::sscanf(line.c_str(), "* jac_g [%d,%d] = %lf v ~ %lf [%lf]", &row, &col, &given, &estimate,
                            &relative) == 5) {
