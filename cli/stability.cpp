@@ -161,7 +161,7 @@ int run_stability(const StabilityOptions& o) {
   // Acceptance check in closed loop: a perturbation along the dominant mode decays at ρ.
   {
     nlohmann::json decay;
-    text << "decay of a perturbation along the dominant mode (8 steps, observed vs predicted rate):\n";
+    text << "decay of a perturbation along the dominant mode (up to 20 steps, rate over steps 8-20, observed vs predicted):\n";
     for (const bool with_beta : {false, true}) {
       const char* name = with_beta ? "beta" : "inner_loop";
       try {
@@ -171,7 +171,7 @@ int run_stability(const StabilityOptions& o) {
         text << "    " << std::left << std::setw(12) << name << std::right << " observed " << std::setprecision(5)
              << d.observed << ", predicted " << d.predicted << " (" << std::setprecision(2) << 100 * d.relative_error()
              << " %)\n";
-      } catch (const sim::SimulationError& e) {
+      } catch (const Error& e) {
         decay[name] = {{"error", e.what()}};
         text << "    " << name << ": " << e.what() << "\n";
       }

@@ -252,7 +252,7 @@ TEST_F(RabbitOrbit, DecayAlongTheDominantModeMatchesTheSpectralRadius) {
   const double rho_closed = t::spectral_radius(lqr.A + lqr.B * lqr.K);
   const DecayCheck closed = measure_decay(*orbit_, &lqr);
   EXPECT_NEAR(closed.observed, rho_closed, 0.01 * rho_closed);
-  ASSERT_EQ(closed.deviations.size(), 9u);
+  ASSERT_EQ(closed.deviations.size(), 21u);
   EXPECT_LT(closed.deviations.back(), open.deviations.back());
 }
 

@@ -467,14 +467,19 @@ DecayCheck measure_decay(const PeriodicOrbit& orbit, const EventLqr* beta, doubl
   ClosedLoopRunner::OuterState state;
   state.z = orbit.fixed_point + size * std::max(1.0, orbit.fixed_point.cwiseAbs().maxCoeff()) * direction;
   out.deviations.push_back((state.z - orbit.fixed_point).norm());
+  const double linear_limit = 1e-2 * std::max(1.0, orbit.fixed_point.cwiseAbs().maxCoeff());
   for (int k = 0; k < steps; ++k) {
     ClosedLoopRunner::OuterState next;
     if (!runner.outer_step(state, next)) throw sim::SimulationError("decay check: a perturbed step fell");
     state = next;
     out.deviations.push_back((state.z - orbit.fixed_point).norm());
+    if (out.deviations.back() > linear_limit) break;
   }
+  const int done = static_cast<int>(out.deviations.size()) - 1;
+  if (done < skip + 2) throw ConfigError("decay check: the perturbation left the linear range within " +
+                                         std::to_string(done) + " steps");
   const double first = out.deviations[static_cast<size_t>(skip)], last = out.deviations.back();
-  out.observed = std::pow(last / first, 1.0 / (steps - skip));
+  out.observed = std::pow(last / first, 1.0 / (done - skip));
   return out;
 }
 

@@ -128,9 +128,12 @@ class ClosedLoopRunner {
 /// The acceptance check of the linearisation in closed loop: the outer-loop step (Γ^β when
 /// `beta`, else the inner loop only) iterated from z* + δ with δ along the real part of the
 /// dominant eigenvector of A (or of A_ξ + B_ξ K, its δz part), |δ|_∞ = size·max(1, |z*|_∞).
-/// `observed` is the geometric mean of ‖δz_{k+1}‖₂/‖δz_k‖₂ over k = skip … steps − 1 (the faster
-/// modes excited by the rest of δ die out during the first `skip` steps); it should equal
-/// `predicted` = ρ of that matrix. Throws gait::sim::SimulationError if a step falls.
+/// `observed` is the geometric mean of ‖δz_{k+1}‖₂/‖δz_k‖₂ over k = skip … end (the faster and
+/// the non-normal transient modes excited by the rest of δ die out during the first `skip`
+/// steps); it should equal `predicted` = ρ of that matrix. An unstable loop stops early, once
+/// ‖δz‖ exceeds 10⁻² max(1, |z*|_∞) (beyond that the map is not linear). Throws
+/// gait::sim::SimulationError if a step falls, gait::ConfigError if fewer than skip + 2 steps
+/// remain linear.
 struct DecayCheck {
   double predicted = 0.0;
   double observed = 0.0;
@@ -138,8 +141,8 @@ struct DecayCheck {
   /// |observed − predicted| / predicted.
   double relative_error() const { return predicted > 0 ? std::abs(observed - predicted) / predicted : 0.0; }
 };
-DecayCheck measure_decay(const PeriodicOrbit& orbit, const EventLqr* beta, double size = 1e-4, int steps = 8,
-                         int skip = 2);
+DecayCheck measure_decay(const PeriodicOrbit& orbit, const EventLqr* beta, double size = 1e-5, int steps = 20,
+                         int skip = 8);
 
 /// Jacobian of outer_step at the fixed point (z*, 0, 0) by central differences over
 /// (z, β_prev of the section-moving entries, γ), i.e. the linearised closed loop with the outer
