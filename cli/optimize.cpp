@@ -11,6 +11,7 @@
 #include <string>
 
 #include "commands.hpp"
+#include "interrupt.hpp"
 #include "gait/errors.hpp"
 #include "gait/gaitopt/gait_nlp.hpp"
 #include "gait/gaitopt/initial_guess.hpp"
@@ -20,10 +21,6 @@
 
 namespace gait::cli {
 namespace {
-
-// Set by SIGINT; lock-free, so safe to store from a signal handler.
-std::atomic<bool> interrupt_requested{false};
-extern "C" void on_interrupt(int) { interrupt_requested.store(true); }
 
 struct OptimizeOptions {
   std::string problem;
@@ -37,21 +34,6 @@ struct OptimizeOptions {
   bool derivative_test = false;
   bool json = false;
   bool quiet = false;
-};
-
-// Restores the previous SIGINT disposition when the solve is over.
-class InterruptGuard {
- public:
-  InterruptGuard() {
-    interrupt_requested.store(false);
-    previous_ = std::signal(SIGINT, on_interrupt);
-  }
-  ~InterruptGuard() { std::signal(SIGINT, previous_ == SIG_ERR ? SIG_DFL : previous_); }
-  InterruptGuard(const InterruptGuard&) = delete;
-  InterruptGuard& operator=(const InterruptGuard&) = delete;
-
- private:
-  void (*previous_)(int) = SIG_DFL;
 };
 
 int run(const OptimizeOptions& o) {
@@ -90,7 +72,7 @@ int run(const OptimizeOptions& o) {
         << speed << " m/s\n";
 
   InterruptGuard guard;
-  options.stop_request = &interrupt_requested;
+  options.stop_request = &interrupt_flag();
   if (!o.quiet)
     options.progress = [&log](const opt::IterationProgress& p) {
       char line[160];

@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "commands.hpp"
+#include "interrupt.hpp"
 #include "gait/errors.hpp"
 #include "gait/gaitopt/gait_nlp.hpp"
 #include "gait/gaitopt/initial_guess.hpp"
@@ -37,23 +38,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Set by SIGINT; lock-free, so safe to store from a signal handler.
-std::atomic<bool> sweep_interrupted{false};
-extern "C" void on_sweep_interrupt(int) { sweep_interrupted.store(true); }
-
-class SweepInterruptGuard {
- public:
-  SweepInterruptGuard() {
-    sweep_interrupted.store(false);
-    previous_ = std::signal(SIGINT, on_sweep_interrupt);
-  }
-  ~SweepInterruptGuard() { std::signal(SIGINT, previous_ == SIG_ERR ? SIG_DFL : previous_); }
-  SweepInterruptGuard(const SweepInterruptGuard&) = delete;
-  SweepInterruptGuard& operator=(const SweepInterruptGuard&) = delete;
-
- private:
-  void (*previous_)(int) = SIG_DFL;
-};
 
 struct SweepOptions {
   std::string problem;
@@ -184,7 +168,7 @@ gaitopt::OptimiseOptions optimise_options(const SweepOptions& o) {
     options.derivatives = opt::DerivativeMode::forward_difference;
   else if (o.derivatives == "central")
     options.derivatives = opt::DerivativeMode::central_difference;
-  options.stop_request = &sweep_interrupted;
+  options.stop_request = &interrupt_flag();
   return options;
 }
 
@@ -249,7 +233,7 @@ io::GaitLibrary sweep_here(const gaitopt::OptimisationProblem& problem, const st
   std::vector<std::optional<SpeedOutcome>> outcomes(speeds.size());
 
   const auto run = [&](std::size_t i, const std::optional<std::size_t>& from) {
-    if (sweep_interrupted.load()) return;
+    if (interrupt_flag().load()) return;
     const gaitopt::GaitPoint* warm = from ? &outcomes[*from]->point : nullptr;
     const auto started = std::chrono::steady_clock::now();
     outcomes[i] = solve_speed(problem, speeds[i], warm, o);
@@ -390,7 +374,7 @@ int run_sweep(const SweepOptions& o) {
               << (o.shard.empty() ? "" : ", shard " + o.shard + " of a grid of " + std::to_string(grid.size()))
               << ", " << jobs << (jobs == 1 ? " process" : " worker processes") << "\n"
               << std::flush;
-  SweepInterruptGuard guard;
+  InterruptGuard guard;
   io::GaitLibrary library;
   if (jobs == 1) {
     library = sweep_here(problem, speeds, o);
