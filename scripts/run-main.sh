@@ -11,6 +11,8 @@ here=$(cd "$(dirname "$0")/.." && pwd)
 out=${1:-"$here/out"}
 problem=${GAIT_PROBLEM:-"$here/problems/mabel_running.toml"}
 jobs=${GAIT_JOBS:-2}
+# The optimiser writes its best point when this wall-time limit (s) is hit.
+max_time=${GAIT_OPTIMIZE_MAX_TIME:-1800}
 
 bash "$here/scripts/install-deps.sh" || exit $?
 cmake -S "$here" -B "$here/build" -DCMAKE_BUILD_TYPE=Release > /dev/null || exit 70
@@ -34,7 +36,7 @@ stage() {
 }
 
 "$gait" --version
-stage optimize "$out/optimize.txt" "$gait" optimize "$problem" -o "$gait_file"
+stage optimize "$out/optimize.txt" "$gait" optimize "$problem" -o "$gait_file" --max-time "$max_time"
 if [ -f "$gait_file" ]; then
   stage stability "$out/stability.txt" "$gait" stability "$gait_file" -o "$out/eigenvalues_inner_loop.svg"
   stage stability-json "$out/stability.json" "$gait" stability "$gait_file" --json --no-fd
