@@ -1,7 +1,7 @@
 // Writes the gait-table fixtures used by the command-line tests (tests/cli/export*.sh,
 // tests/cli/plot*.sh) and checks that each reads back. The scripts run this executable first
 // with GAIT_IO_FIXTURE_DIR set to their own directory; run alone (by CTest) it writes into
-// BINARY_DIR/test-scratch/io-fixture.
+// BINARY_DIR/test-scratch/io-fixture-PID.
 #include <gtest/gtest.h>
 
 #include <cstdlib>

@@ -1,5 +1,7 @@
 #include "paths.hpp"
 
+#include <unistd.h>
+
 #include <filesystem>
 
 namespace gait::test {
@@ -9,7 +11,10 @@ std::string source_path(const std::string& relative) {
 }
 
 std::string scratch_dir(const std::string& name) {
-  const auto dir = std::filesystem::path(GAIT_BINARY_DIR) / "test-scratch" / name;
+  // CTest runs every test case in its own process, several at once: a directory per process
+  // keeps one case from clearing the files another case of the same executable is reading.
+  const auto dir =
+      std::filesystem::path(GAIT_BINARY_DIR) / "test-scratch" / (name + "-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir.string();
