@@ -1,6 +1,9 @@
 // Gait tables in HDF5: exact round trips, readable by stock tools, damaged and foreign files
 // reported with the file and the reason, atomic writes.
 #include <gtest/gtest.h>
+
+#include <chrono>
+#include <thread>
 #include <hdf5.h>
 #include <signal.h>
 #include <sys/resource.h>
@@ -171,6 +174,8 @@ TEST(GaitTableHdf5, WritingTwiceGivesIdenticalBytes) {
   const fs::path dir = gait::test::scratch_dir("io-hdf5-reproducible");
   const GaitTable table = synthetic_gait_table();
   gait::io::write_gait_table(table, dir / "a.h5");
+  // HDF5 time stamps have a resolution of one second: write the second file in another second.
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));
   gait::io::write_gait_table(table, dir / "b.h5");
   EXPECT_EQ(read_bytes(dir / "a.h5"), read_bytes(dir / "b.h5"));
 }

@@ -166,7 +166,8 @@ MemoryFile::MemoryFile(const Writer& writer, const std::string& name) : writer_(
   Id fcpl(H5Pcreate(H5P_FILE_CREATE), H5Pclose);
   Id fapl(H5Pcreate(H5P_FILE_ACCESS), H5Pclose);
   if (!fcpl.valid() || !fapl.valid()) writer.fail("/", "HDF5 property lists: " + error_stack_summary());
-  H5Pset_attr_phase_change(fcpl.get(), 64, 48);
+  // The file-creation list also creates the root group: without this its header carries time stamps.
+  set_common_object_properties(fcpl.get());
   H5Pset_libver_bounds(fapl.get(), H5F_LIBVER_V110, H5F_LIBVER_V110);
   H5Pset_fclose_degree(fapl.get(), H5F_CLOSE_STRONG);
   H5Pset_fapl_core(fapl.get(), 64 * 1024, false);
