@@ -58,7 +58,6 @@ struct ClosedLoopRunner::Impl {
   int nx = 0;  ///< state size of `system`
   /// Cable compliance: per virtual-compliance stiffness entry, the β entries added to it.
   std::vector<std::pair<int, std::vector<int>>> stiffness_entries;
-  std::vector<int> actuator_channels_domain;  ///< unused placeholder for clarity
   double weight = 0.0;  ///< m g (N)
   std::vector<Eigen::VectorXd> drive;  ///< per actuator: ω = drive · q̇
 
