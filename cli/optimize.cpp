@@ -12,6 +12,7 @@
 
 #include "commands.hpp"
 #include "interrupt.hpp"
+#include "optimise_options.hpp"
 #include "gait/errors.hpp"
 #include "gait/gaitopt/gait_nlp.hpp"
 #include "gait/gaitopt/initial_guess.hpp"
@@ -40,17 +41,8 @@ int run(const OptimizeOptions& o) {
   gaitopt::OptimisationProblem problem = gaitopt::load_optimisation_problem(o.problem);
   const double speed = o.speed.value_or(problem.description.speed);
   if (!(speed > 0.0)) throw ConfigError("--speed must be > 0 m/s");
-  gaitopt::OptimiseOptions options;
-  options.solver = o.solver;
-  options.max_time = o.max_time;
-  options.max_iterations = o.max_iterations;
+  gaitopt::OptimiseOptions options = optimise_options(o.solver, o.max_time, o.max_iterations, o.derivatives);
   options.derivative_test = o.derivative_test;
-  if (o.derivatives == "exact")
-    options.derivatives = opt::DerivativeMode::exact;
-  else if (o.derivatives == "forward")
-    options.derivatives = opt::DerivativeMode::forward_difference;
-  else if (o.derivatives == "central")
-    options.derivatives = opt::DerivativeMode::central_difference;
   const std::string solver_name = o.solver.value_or(problem.description.solver.name);
   std::unique_ptr<opt::Solver> solver = solvers::make_solver(solver_name);
 
@@ -72,7 +64,6 @@ int run(const OptimizeOptions& o) {
         << speed << " m/s\n";
 
   InterruptGuard guard;
-  options.stop_request = &interrupt_flag();
   if (!o.quiet)
     options.progress = [&log](const opt::IterationProgress& p) {
       char line[160];

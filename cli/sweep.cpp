@@ -24,6 +24,7 @@
 
 #include "commands.hpp"
 #include "interrupt.hpp"
+#include "optimise_options.hpp"
 #include "gait/errors.hpp"
 #include "gait/gaitopt/gait_nlp.hpp"
 #include "gait/gaitopt/initial_guess.hpp"
@@ -157,20 +158,6 @@ struct SpeedOutcome {
   io::FailedSpeed failure;
 };
 
-gaitopt::OptimiseOptions optimise_options(const SweepOptions& o) {
-  gaitopt::OptimiseOptions options;
-  options.solver = o.solver;
-  options.max_time = o.max_time;
-  options.max_iterations = o.max_iterations;
-  if (o.derivatives == "exact")
-    options.derivatives = opt::DerivativeMode::exact;
-  else if (o.derivatives == "forward")
-    options.derivatives = opt::DerivativeMode::forward_difference;
-  else if (o.derivatives == "central")
-    options.derivatives = opt::DerivativeMode::central_difference;
-  options.stop_request = &interrupt_flag();
-  return options;
-}
 
 // One optimisation at `speed` from `warm` (or the problem's initial guess). Bad options
 // (ConfigError) are fatal for the whole sweep; any other failure is this speed's outcome.
@@ -183,7 +170,8 @@ SpeedOutcome solve_speed(const gaitopt::OptimisationProblem& problem, double spe
     const gaitopt::GaitNlp nlp(problem.closed_loop, problem.description, speed, start);
     std::unique_ptr<opt::Solver> solver = solvers::make_solver(o.solver.value_or(problem.description.solver.name));
     const gaitopt::OptimiseResult result =
-        gaitopt::optimise(nlp, *solver, optimise_options(o), gaitopt::default_criteria(problem.description));
+        gaitopt::optimise(nlp, *solver, optimise_options(o.solver, o.max_time, o.max_iterations, o.derivatives),
+                          gaitopt::default_criteria(problem.description));
     const opt::SolveResult& s = result.solve;
     outcome.converged = s.succeeded();
     outcome.accepted = outcome.converged && result.acceptance.passed;
