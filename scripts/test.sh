@@ -23,11 +23,8 @@ else
     -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DGAIT_SANITIZE=ON -DGAIT_BUILD_BENCH=OFF
   cmake --build "$build" -j"$jobs"
   # Leak checking is off: Ipopt/MUMPS and OpenMPI keep process-lifetime allocations.
-  # This build keeps Eigen's debug assertions (no NDEBUG). Known defect, excluded here until it is
-  # fixed: in the AutoDiff RNEA/ABA tests an AutoDiffScalar difference of two products (a 3-vector
-  # cross product in spatial::Transform::apply_motion) mixes derivative vectors of size 0 and n,
-  # which Eigen asserts on; the same tests pass against central differences in the Release run.
+  # This build keeps Eigen's debug assertions (no NDEBUG), which check among other things that
+  # AutoDiffScalar derivative vectors are coherent.
   ASAN_OPTIONS=detect_leaks=0:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
-    ctest --test-dir "$build" --output-on-failure -j"$jobs" -L unit \
-      -E '^AutoDiffEveryModel\.(Rnea|Aba)DerivativesMatchCentralDifferences$'
+    ctest --test-dir "$build" --output-on-failure -j"$jobs" -L unit
 fi

@@ -8,6 +8,8 @@
 /// allocates for a fixed-size scalar.
 #include <Eigen/Dense>
 
+#include <type_traits>
+
 namespace gait::spatial {
 
 template <class S> using Vec3 = Eigen::Matrix<S, 3, 1>;
@@ -23,6 +25,30 @@ Mat3<S> skew(const Vec3<S>& p) {
       p.z(), S(0), -p.x(),   //
       -p.y(), p.x(), S(0);
   return m;
+}
+
+/// a × b for 3-vectors (or 3-vector blocks). Each product is materialised as a scalar before
+/// the difference: with Eigen::AutoDiffScalar, a product involving a constant (an empty
+/// derivative vector) and one of two variables have derivative expressions of different sizes,
+/// which Eigen's `.cross()` subtracts as expressions and cannot reconcile (a debug assertion);
+/// two materialised scalars it makes coherent. Arithmetic scalars take Eigen's cross product (the
+/// materialised form made ABA 60 % slower).
+template <class A, class B>
+Vec3<typename A::Scalar> cross(const Eigen::MatrixBase<A>& a, const Eigen::MatrixBase<B>& b) {
+  using S = typename A::Scalar;
+  if constexpr (std::is_arithmetic_v<S>) {
+    return a.cross(b);
+  } else {
+    const Vec3<S> x = a, y = b;
+    Vec3<S> out;
+    for (int i = 0; i < 3; ++i) {
+      const int j = (i + 1) % 3, k = (i + 2) % 3;
+      const S first = x[j] * y[k];
+      const S second = x[k] * y[j];
+      out[i] = S(first - second);
+    }
+    return out;
+  }
 }
 
 /// Motion cross product v× = [ω̂ 0; v̂ ω̂] for v = (ω, v): (v×) m is the rate of change of the
@@ -54,8 +80,8 @@ Vec6<S> cross_motion(const Vec6<S>& v, const Vec6<S>& m) {
   const Vec3<S> w = v.template head<3>(), lin = v.template tail<3>();
   const Vec3<S> mw = m.template head<3>(), ml = m.template tail<3>();
   Vec6<S> out;
-  out.template head<3>() = w.cross(mw);
-  out.template tail<3>() = w.cross(ml) + lin.cross(mw);
+  out.template head<3>() = cross(w, mw);
+  out.template tail<3>() = cross(w, ml) + cross(lin, mw);
   return out;
 }
 
@@ -65,8 +91,8 @@ Vec6<S> cross_force(const Vec6<S>& v, const Vec6<S>& f) {
   const Vec3<S> w = v.template head<3>(), lin = v.template tail<3>();
   const Vec3<S> fn = f.template head<3>(), ff = f.template tail<3>();
   Vec6<S> out;
-  out.template head<3>() = w.cross(fn) + lin.cross(ff);
-  out.template tail<3>() = w.cross(ff);
+  out.template head<3>() = cross(w, fn) + cross(lin, ff);
+  out.template tail<3>() = cross(w, ff);
   return out;
 }
 
@@ -89,13 +115,13 @@ struct Transform {
   Vec6<S> apply_motion(const Vec6<S>& v) const {
     Vec6<S> out;
     out.template head<3>().noalias() = E * v.template head<3>();
-    out.template tail<3>().noalias() = E * (v.template tail<3>() - r.cross(v.template head<3>()));
+    out.template tail<3>().noalias() = E * (v.template tail<3>() - cross(r, v.template head<3>()));
     return out;
   }
   /// X* f for a force vector f (6).
   Vec6<S> apply_force(const Vec6<S>& f) const {
     Vec6<S> out;
-    out.template head<3>().noalias() = E * (f.template head<3>() - r.cross(f.template tail<3>()));
+    out.template head<3>().noalias() = E * (f.template head<3>() - cross(r, f.template tail<3>()));
     out.template tail<3>().noalias() = E * f.template tail<3>();
     return out;
   }
@@ -104,7 +130,7 @@ struct Transform {
     Vec6<S> out;
     out.template head<3>().noalias() = E.transpose() * v.template head<3>();
     out.template tail<3>().noalias() = E.transpose() * v.template tail<3>();
-    out.template tail<3>() += r.cross(Vec3<S>(out.template head<3>()));
+    out.template tail<3>() += cross(r, Vec3<S>(out.template head<3>()));
     return out;
   }
   /// Xᵀ f = (X*)⁻¹ f: a force vector from B back to A.
@@ -112,7 +138,7 @@ struct Transform {
     Vec6<S> out;
     out.template tail<3>().noalias() = E.transpose() * f.template tail<3>();
     out.template head<3>().noalias() = E.transpose() * f.template head<3>();
-    out.template head<3>() += r.cross(Vec3<S>(out.template tail<3>()));
+    out.template head<3>() += cross(r, Vec3<S>(out.template tail<3>()));
     return out;
   }
   /// Xᵀ I X: a spatial inertia (or articulated inertia, any symmetric 6×6 force-from-motion map)
@@ -154,7 +180,7 @@ namespace detail {
 template <class S>
 Mat3<S> cross_columns(const Vec3<S>& r, const Mat3<S>& M) {
   Mat3<S> out;
-  for (int j = 0; j < 3; ++j) out.col(j) = r.cross(Vec3<S>(M.col(j)));
+  for (int j = 0; j < 3; ++j) out.col(j) = cross(r, Vec3<S>(M.col(j)));
   return out;
 }
 /// Eᵀ M E for 3×3 matrices, as two small products Eigen unrolls.
@@ -210,11 +236,11 @@ Mat6<S> Transform<S>::inverse_apply_inertia(const Mat6<S>& I, RotationStructure 
   const Mat3<S> top_right = B + detail::cross_columns<S>(r, C);
   Mat6<S> out;
   for (int i = 0; i < 3; ++i) {
-    const Vec3<S> k = r.cross(Vec3<S>(B.row(i).transpose()));  // column i of r̂ Bᵀ
+    const Vec3<S> k = cross(r, Vec3<S>(B.row(i).transpose()));  // column i of r̂ Bᵀ
     for (int j = 0; j < 3; ++j) out(j, i) = A(j, i) + k[j];
   }
   for (int i = 0; i < 3; ++i) {
-    const Vec3<S> y = r.cross(Vec3<S>(top_right.row(i).transpose()));  // −(row i of top_right r̂)
+    const Vec3<S> y = cross(r, Vec3<S>(top_right.row(i).transpose()));  // −(row i of top_right r̂)
     for (int j = 0; j < 3; ++j) out(i, j) += y[j];
   }
   out.template topRightCorner<3, 3>() = top_right;

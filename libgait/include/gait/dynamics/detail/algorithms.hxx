@@ -113,7 +113,7 @@ void kinematics_pass(const Model& model, Data<S>& data, const VectorX<S>& q, con
     if (body.joint == JointType::planar) {
       // Ṡ q̇: the translational columns turn with the pitch, d/dt (E ṗ) = −ω_J × (E ṗ).
       const spatial::Vec3<S> wJ = vJ.template head<3>(), linJ = vJ.template tail<3>();
-      c.template tail<3>() -= wJ.cross(linJ);
+      c.template tail<3>() -= spatial::cross(wJ, linJ);
     }
   }
 }
@@ -164,9 +164,9 @@ spatial::Vec3<S> classical_point_acceleration(const Data<S>& data, int body, con
                                               const spatial::Vec6<S>& acceleration) {
   const auto bu = static_cast<std::size_t>(body);
   const spatial::Vec3<S> w = data.v[bu].template head<3>();
-  const spatial::Vec3<S> velocity = data.v[bu].template tail<3>() + w.cross(p);
+  const spatial::Vec3<S> velocity = data.v[bu].template tail<3>() + spatial::cross(w, p);
   const spatial::Vec3<S> local =
-      acceleration.template tail<3>() + acceleration.template head<3>().cross(p) + w.cross(velocity);
+      acceleration.template tail<3>() + spatial::cross(acceleration.template head<3>(), p) + spatial::cross(w, velocity);
   return data.world_to_body[bu].E.transpose() * local;
 }
 
@@ -212,7 +212,7 @@ spatial::Vec3<S> point_velocity(const Model& model, const Data<S>& data, int poi
   if (point.body == 0) return spatial::Vec3<S>::Zero();
   const auto bu = static_cast<std::size_t>(point.body);
   const spatial::Vec3<S> p = point.position.template cast<S>();
-  const spatial::Vec3<S> local = data.v[bu].template tail<3>() + data.v[bu].template head<3>().cross(p);
+  const spatial::Vec3<S> local = data.v[bu].template tail<3>() + spatial::cross(data.v[bu].template head<3>(), p);
   return data.world_to_body[bu].E.transpose() * local;
 }
 
@@ -237,7 +237,7 @@ void point_jacobian_from_placements(const Model& model, const Data<S>& data, int
     const MotionSubspace<S>& subspace = data.motion_subspace[ju];
     for (Eigen::Index k = 0; k < subspace.cols(); ++k) {
       const spatial::Vec6<S> column = data.world_to_body[ju].inverse_apply_motion(subspace.col(k));
-      J.col(model.body(j).v_index + k) = column.template tail<3>() + column.template head<3>().cross(p);
+      J.col(model.body(j).v_index + k) = column.template tail<3>() + spatial::cross(column.template head<3>(), p);
     }
   }
 }

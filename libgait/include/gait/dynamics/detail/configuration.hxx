@@ -34,7 +34,7 @@ template <class S>
 Eigen::Matrix<S, 4, 1> quaternion_multiply(const Eigen::Matrix<S, 4, 1>& p, const Eigen::Matrix<S, 4, 1>& q) {
   const spatial::Vec3<S> pv = p.template head<3>(), qv = q.template head<3>();
   Eigen::Matrix<S, 4, 1> out;
-  out.template head<3>() = p[3] * qv + q[3] * pv + pv.cross(qv);
+  out.template head<3>() = p[3] * qv + q[3] * pv + spatial::cross(pv, qv);
   out[3] = p[3] * q[3] - pv.dot(qv);
   return out;
 }
