@@ -1,7 +1,10 @@
 // gait optimize: gait design by optimisation (docs/optimisation-problems.md).
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <atomic>
+#include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <iostream>
@@ -57,12 +60,6 @@ int run(const OptimizeOptions& o) {
     if (!o.quiet)
       for (const auto& note : guess.notes) log << "initial guess (" << guess.method << "): " << note << "\n";
   }
-  const gaitopt::GaitNlp nlp(problem.closed_loop, problem.description, speed, start);
-  if (!o.quiet)
-    log << "NLP: " << nlp.problem().num_variables() << " variables, " << nlp.problem().num_constraints()
-        << " constraints, " << nlp.phases().size() << " phases; solver " << solver->name() << ", target speed "
-        << speed << " m/s\n";
-
   InterruptGuard guard;
   if (!o.quiet)
     options.progress = [&log](const opt::IterationProgress& p) {
@@ -71,6 +68,55 @@ int run(const OptimizeOptions& o) {
                     p.constraint_violation, p.elapsed_seconds);
       log << line << std::flush;
     };
+
+  // Feasibility stages ([optimisation.solver] feasibility_stages): Levenberg–Marquardt solves, each
+  // from the previous one's best point, the time limit shared with the main solve.
+  const auto started = std::chrono::steady_clock::now();
+  const auto remaining = [&]() -> std::optional<double> {
+    const std::optional<double> limit =
+        o.max_time ? o.max_time
+                   : (std::isfinite(problem.description.solver.max_time) ? std::optional<double>(problem.description.solver.max_time)
+                                                                         : std::nullopt);
+    if (!limit) return std::nullopt;
+    const double used = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+    return std::max(*limit - used, 1e-3);
+  };
+  const auto& stages = problem.description.solver.feasibility_stages;
+  for (size_t k = 0; k < stages.size(); ++k) {
+    gaitopt::OptimisationDescription staged = problem.description;
+    staged.constraints = gaitopt::relaxed(staged.constraints, stages[k]);
+    const gaitopt::GaitNlp stage_nlp(problem.closed_loop, staged, speed, start);
+    std::string relaxed_names;
+    for (const auto& g : stages[k]) relaxed_names += (relaxed_names.empty() ? "" : ", ") + g;
+    if (!o.quiet)
+      log << "feasibility stage " << k + 1 << " of " << stages.size() << " (lm"
+          << (relaxed_names.empty() ? ", every constraint" : ", relaxed: " + relaxed_names) << "): "
+          << stage_nlp.problem().num_constraints() << " constraints\n";
+    gaitopt::OptimiseOptions stage_options = options;
+    stage_options.solver = "lm";
+    stage_options.derivative_test = false;
+    stage_options.max_time = remaining();
+    const std::unique_ptr<opt::Solver> lm = solvers::make_solver("lm");
+    const gaitopt::OptimiseResult r =
+        gaitopt::optimise(stage_nlp, *lm, stage_options, gaitopt::default_criteria(staged));
+    const opt::Solution& reached = !r.solve.best_point.empty() ? r.solve.best_point : r.solve.final_point;
+    if (!o.quiet) {
+      log << "feasibility stage " << k + 1 << ": " << opt::to_string(r.solve.status) << " (" << r.solve.solver_status
+          << "), " << r.solve.iterations << " iterations";
+      if (!reached.empty() && reached.max_violation() > 0.0)
+        log << ", largest violation " << reached.max_violation() << " in '" << reached.most_violated_set() << "'";
+      log << "\n";
+    }
+    // A stage that fails still hands on its best point; the main solve reports what remains.
+    start = r.best;
+  }
+  options.max_time = remaining();
+
+  const gaitopt::GaitNlp nlp(problem.closed_loop, problem.description, speed, start);
+  if (!o.quiet)
+    log << "NLP: " << nlp.problem().num_variables() << " variables, " << nlp.problem().num_constraints()
+        << " constraints, " << nlp.phases().size() << " phases; solver " << solver->name() << ", target speed "
+        << speed << " m/s\n";
   const gaitopt::AcceptanceCriteria criteria = gaitopt::default_criteria(problem.description);
   const gaitopt::OptimiseResult result = gaitopt::optimise(nlp, *solver, options, criteria);
   const opt::SolveResult& s = result.solve;
@@ -141,8 +187,8 @@ void register_optimize(CLI::App& app, Commands& commands) {
       ->check(CLI::ExistingFile);
   sub->add_option("-o,--output", options->output, "Gait table to write (HDF5), also when the solve fails")->required();
   sub->add_option("--speed", options->speed, "Target average speed in m/s (overrides optimisation.speed)");
-  sub->add_option("--solver", options->solver, "ipopt, nlopt-slsqp or nlopt-cobyla (overrides optimisation.solver.name)")
-      ->check(CLI::IsMember({"ipopt", "nlopt-slsqp", "nlopt-cobyla"}));
+  sub->add_option("--solver", options->solver, "ipopt, nlopt-slsqp, nlopt-cobyla, or lm (feasibility only) (overrides optimisation.solver.name)")
+      ->check(CLI::IsMember({"ipopt", "nlopt-slsqp", "nlopt-cobyla", "lm"}));
   sub->add_option("--init", options->init, "Start from an earlier gait table written by gait optimize")
       ->check(CLI::ExistingFile);
   sub->add_option("--max-time", options->max_time, "Wall-time limit in s; the best point is written when it is hit");

@@ -457,4 +457,68 @@ TEST(OptSolvers, PassThroughOptionsReachIpopt) {
   EXPECT_EQ(result.iterations, 2);
 }
 
+// ---- the Levenberg–Marquardt feasibility solver ---------------------------------------------
+// It ignores the cost: the checks are the constraints and bounds, computed here by hand.
+
+TEST(LevenbergMarquardt, FindsAFeasiblePointOfHs71InsideTheBox) {
+  SolverOptions options = quiet();
+  options.constraint_tolerance = 1e-10;
+  const SolveResult result = solve_with("lm", hs71(), options);
+  ASSERT_EQ(result.status, SolveStatus::converged) << result.solver_status << " " << result.message;
+  const Eigen::Vector4d x = result.final_point.variables("x");
+  EXPECT_LE(hs71_violation(x), 1e-9);
+  EXPECT_GE(x.minCoeff(), 1.0);
+  EXPECT_LE(x.maxCoeff(), 5.0);
+}
+
+TEST(LevenbergMarquardt, ConvergesSuperlinearlyOnTheCircleOfHs7) {
+  std::vector<double> violations;
+  SolverOptions options = quiet();
+  options.constraint_tolerance = 1e-13;
+  options.progress = [&](const gait::opt::IterationProgress& p) { violations.push_back(p.constraint_violation); };
+  const SolveResult result = solve_with("lm", hs7(), options);
+  ASSERT_EQ(result.status, SolveStatus::converged) << result.solver_status << " " << result.message;
+  const Eigen::Vector2d x = result.final_point.variables("x");
+  EXPECT_NEAR(std::pow(1 + x[0] * x[0], 2) + x[1] * x[1], 4.0, 1e-12);
+  // Gauss–Newton with vanishing damping converges superlinearly: from a violation of 25 to 1e-13
+  // in a handful of steps (a method that halves the violation would need about 48).
+  EXPECT_LE(violations.size(), 15u);
+  EXPECT_GT(violations.front(), 20.0);
+}
+
+TEST(LevenbergMarquardt, InfeasibleProblemStallsAtTheLeastViolationAndSaysSo) {
+  Hs71Options hs;
+  hs.sphere_radius_squared = 120.0;  // the box corner x = 5 reaches 100 at most
+  const SolveResult result = solve_with("lm", hs71(hs));
+  EXPECT_EQ(result.status, SolveStatus::infeasible) << result.solver_status;
+  EXPECT_NE(result.solver_status.find("local minimum of the violation"), std::string::npos) << result.solver_status;
+  const Eigen::Vector4d x = result.final_point.variables("x");
+  EXPECT_LE(x.maxCoeff(), 5.0);  // bounds are kept exactly
+  EXPECT_NEAR(result.final_point.max_violation(), 20.0, 1e-6);
+  EXPECT_EQ(gait::opt::exit_code(result), gait::ExitCode::failure);
+}
+
+TEST(LevenbergMarquardt, EvaluationFailuresAndLimitsAreReported) {
+  Hs71Options throwing;
+  throwing.throw_at_evaluation = 0;
+  SolveResult result;
+  // The cost is evaluated for the progress report; its exception ends the solve cleanly.
+  ASSERT_NO_THROW(result = solve_with("lm", hs71(throwing)));
+  EXPECT_EQ(result.status, SolveStatus::evaluation_error);
+  SolverOptions options = quiet();
+  options.max_wall_time = 1e-9;
+  EXPECT_EQ(solve_with("lm", hs71(), options).status, SolveStatus::max_time);
+  options = quiet();
+  options.max_iterations = 0;
+  EXPECT_EQ(solve_with("lm", hs71(), options).status, SolveStatus::max_iterations);
+  options = quiet();
+  options.solver_specific = {{"damping", 1.0}};
+  EXPECT_THROW(solve_with("lm", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"initial_damping", -1.0}};
+  EXPECT_THROW(solve_with("lm", hs71(), options), gait::ConfigError);
+  options.solver_specific.clear();
+  options.derivative_test = true;
+  EXPECT_THROW(solve_with("lm", hs71(), options), gait::ConfigError);
+}
+
 }  // namespace

@@ -191,18 +191,9 @@ io::GaitTable make_gait_table(const GaitSource& source) {
   t.identity.problem_name = fs::path(source.problem.file).stem().string();
   t.identity.problem_file_text = source.problem_text;
   t.identity.created = io::utc_timestamp();
-  // A coordinate is a length when it drives a planar joint's x or z.
-  std::vector<std::string> unit(static_cast<size_t>(n), "rad");
-  for (int j = 0; j < n; ++j)
-    for (size_t i = 0; i < robot.linkage_coordinates.size(); ++i) {
-      const auto& lc = robot.linkage_coordinates[i];
-      const auto& body = robot.bodies[static_cast<size_t>(lc.body_index)];
-      const bool length = body.joint == robot::JointKind::prismatic || (body.joint == robot::JointKind::planar && lc.component < 2);
-      if (length && robot.transmission(static_cast<Eigen::Index>(i), j) != 0.0) unit[static_cast<size_t>(j)] = "m";
-    }
   for (int j = 0; j < n; ++j) {
     t.layout.coordinate_names.push_back(robot.coordinates[static_cast<size_t>(j)].name);
-    t.layout.coordinate_units.push_back(unit[static_cast<size_t>(j)]);
+    t.layout.coordinate_units.push_back(robot.coordinate_unit(j));
   }
   for (const auto& a : robot.actuators) {
     t.layout.input_names.push_back(a.name);

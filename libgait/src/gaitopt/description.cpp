@@ -1,5 +1,6 @@
 #include "gait/gaitopt/description.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 
@@ -214,10 +215,10 @@ opt::DerivativeMode derivative_mode(TableReader& t, const char* key) {
 
 void read_solver(TableReader& t, SolverSettings& s) {
   hzd::check_keys(t, {"name", "tolerance", "constraint_tolerance", "max_iterations", "max_time", "derivatives",
-                      "print_level", "options"});
+                      "print_level", "options", "feasibility_stages"});
   s.name = t.optional_string("name").value_or("ipopt");
-  if (s.name != "ipopt" && s.name != "nlopt-slsqp" && s.name != "nlopt-cobyla")
-    t.fail("name", "unknown solver '" + s.name + "' (ipopt, nlopt-slsqp, nlopt-cobyla)");
+  if (s.name != "ipopt" && s.name != "nlopt-slsqp" && s.name != "nlopt-cobyla" && s.name != "lm")
+    t.fail("name", "unknown solver '" + s.name + "' (ipopt, nlopt-slsqp, nlopt-cobyla, lm)");
   s.tolerance = positive(t, "tolerance", 1e-6);
   s.constraint_tolerance = positive(t, "constraint_tolerance", 1e-7);
   s.max_iterations = positive_integer(t, "max_iterations", 500);
@@ -240,6 +241,26 @@ void read_solver(TableReader& t, SolverSettings& s) {
         s.options[name] = *value.value<std::string>();
       else
         t.fail("options", "'" + name + "': expected an integer, a number or a string");
+    }
+  }
+  if (const toml::node* node = t.get("feasibility_stages")) {
+    const char* expected = "expected an array of stages, each an array of constraint groups to relax, e.g. "
+                           "[[\"speed\", \"domain_fractions\"], []]";
+    const toml::array* stages = node->as_array();
+    if (!stages) t.fail("feasibility_stages", expected);
+    for (const toml::node& stage : *stages) {
+      const toml::array* groups = stage.as_array();
+      if (!groups) t.fail("feasibility_stages", expected);
+      std::vector<std::string> names;
+      for (const toml::node& group : *groups) {
+        const auto name = group.value<std::string>();
+        if (!name) t.fail("feasibility_stages", expected);
+        const auto& valid = relaxable_constraint_groups();
+        if (std::find(valid.begin(), valid.end(), *name) == valid.end())
+          t.fail("feasibility_stages", "unknown constraint group '" + *name + "' (" + join(valid) + ")");
+        names.push_back(*name);
+      }
+      s.feasibility_stages.push_back(names);
     }
   }
 }
@@ -315,6 +336,39 @@ void read_guess(TableReader& t, const hzd::ClosedLoop& cl, GuessSettings& g) {
 }
 
 }  // namespace
+
+const std::vector<std::string>& relaxable_constraint_groups() {
+  static const std::vector<std::string> names = {"speed",         "domain_fractions", "contact_start_force",
+                                                 "clearance",     "friction",         "torque_limits",
+                                                 "normal_force",  "phase_monotone",   "workspace"};
+  return names;
+}
+
+ConstraintSettings relaxed(ConstraintSettings c, const std::vector<std::string>& groups) {
+  for (const std::string& g : groups) {
+    if (g == "speed")
+      c.speed = false;
+    else if (g == "domain_fractions")
+      c.domain_fractions.clear();
+    else if (g == "contact_start_force")
+      c.contact_start_force = 0.0;
+    else if (g == "clearance")
+      c.clearance = false;
+    else if (g == "friction")
+      c.friction = false;
+    else if (g == "torque_limits")
+      c.torque_limits = false;
+    else if (g == "normal_force")
+      c.normal_force = false;
+    else if (g == "phase_monotone")
+      c.phase_monotone = false;
+    else if (g == "workspace")
+      c.workspace = false;
+    else
+      throw ConfigError("unknown constraint group '" + g + "' (" + join(relaxable_constraint_groups()) + ")");
+  }
+  return c;
+}
 
 OptimisationDescription load_optimisation_description(const std::string& problem_file,
                                                       const hzd::ClosedLoop& closed_loop) {

@@ -24,6 +24,13 @@ bool is_switch_guard(const hzd::ClosedLoop& cl, int d, int g) {
 
 }  // namespace
 
+double path_row_smoothing(double path_tolerance) { return 0.1 * std::sqrt(path_tolerance); }
+
+double path_row_integral(double row_value, double path_tolerance) {
+  const double eps = path_row_smoothing(path_tolerance);
+  return (row_value + eps) * (row_value + eps) - eps * eps;
+}
+
 std::vector<Phase> step_phases(const hzd::ClosedLoop& cl) {
   const std::string& re_origin = cl.description().re_origin_guard;
   int start = -1;
@@ -409,12 +416,8 @@ Scales make_scales(const hzd::ClosedLoop& cl, const ScalingSettings& s) {
   for (int j = 0; j < n; ++j) {
     double length_gain = 0.0, angle_gain = 0.0;
     for (size_t i = 0; i < robot.linkage_coordinates.size(); ++i) {
-      const auto& lc = robot.linkage_coordinates[i];
-      const auto& body = robot.bodies[static_cast<size_t>(lc.body_index)];
-      const bool is_length = (body.joint == robot::JointKind::prismatic) ||
-                             (body.joint == robot::JointKind::planar && lc.component < 2);
       const double t = std::abs(robot.transmission(static_cast<Eigen::Index>(i), j));
-      double& gain = is_length ? length_gain : angle_gain;
+      double& gain = robot.is_length_linkage_coordinate(i) ? length_gain : angle_gain;
       gain = std::max(gain, t);
     }
     if (length_gain > 0.0)
@@ -768,22 +771,32 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
     if (cs.friction && any_normal && any_tangential) add_row("friction", state.acc_friction, sc.force * sc.force * T);
     if (cs.clearance && any_clearance) add_row("clearance", state.acc_clearance, sc.length * sc.length * T);
     if (cs.phase_monotone && path.min_phase_rate > 0.0) add_row("phase_rate", state.acc_phase_rate, 1.0 / T);
+    // Each row is a smoothed root of its scaled integral I, √(I + ε²) − ε (path_row_smoothing):
+    // an L2 norm of the violation. The integral itself has a vanishing gradient wherever it is
+    // small, so that a solver approaching its bound needs multipliers of order 1/√tolerance
+    // (Ipopt's dual infeasibility reached 1e6 on MABEL); the root keeps the gradient of order one,
+    // and ε keeps it smooth and bounded where the integral is only integration noise.
     const int R = static_cast<int>(rows.size());
-    Eigen::VectorXd lo = Eigen::VectorXd::Constant(R, -opt::infinity), hi(R), scale(R);
-    for (int r = 0; r < R; ++r) {
-      scale[r] = rows[static_cast<size_t>(r)].scale;
-      hi[r] = cs.path_tolerance * scale[r];
-    }
+    const double eps = path_row_smoothing(cs.path_tolerance);
+    const double bound = std::sqrt(cs.path_tolerance + eps * eps) - eps;  // I = tolerance
+    Eigen::VectorXd lo = Eigen::VectorXd::Constant(R, -opt::infinity), hi = Eigen::VectorXd::Constant(R, bound),
+                    scale = Eigen::VectorXd::Ones(R);
     core->path_row_names = names;
     add_constraint("path", lo, hi, scale, C.all_dependencies(),
-                   [rows](const Core&, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+                   [rows, eps](const Core&, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
                      for (size_t r = 0; r < rows.size(); ++r) {
-                       g[static_cast<Eigen::Index>(r)] = 0.0;
-                       if (J) J->row(static_cast<Eigen::Index>(r)).setZero();
+                       const auto row = static_cast<Eigen::Index>(r);
+                       double integral = 0.0;
+                       if (J) J->row(row).setZero();
                        for (const auto& ph : e.phases) {
-                         g[static_cast<Eigen::Index>(r)] += ph.x_minus[rows[r].slot];
-                         if (J) J->row(static_cast<Eigen::Index>(r)) += ph.d_minus.row(rows[r].slot);
+                         integral += ph.x_minus[rows[r].slot];
+                         if (J) J->row(row) += ph.d_minus.row(rows[r].slot);
                        }
+                       // An integrator can return a tiny negative value for an integral of squares.
+                       const double scaled = std::max(integral / rows[r].scale, 0.0);
+                       const double root = std::sqrt(scaled + eps * eps);
+                       g[row] = root - eps;
+                       if (J) J->row(row) /= 2.0 * root * rows[r].scale;
                      }
                    });
   }

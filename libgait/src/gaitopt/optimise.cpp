@@ -124,7 +124,9 @@ AcceptanceReport check_gait(const GaitNlp& nlp, const GaitPoint& gait, const Acc
         opt::Evaluator evaluator(problem);
         const opt::Solution s = evaluator.solution(w);
         const Eigen::VectorXd g = s.constraint_values("path");
-        for (Eigen::Index r = 0; r < g.size(); ++r) path_total = std::max(path_total, g[r] / set.scaling()[r]);
+        for (Eigen::Index r = 0; r < g.size(); ++r)
+          path_total = std::max(path_total, path_row_integral(g[r] / set.scaling()[r],
+                                                              nlp.description().constraints.path_tolerance));
       }
     m.max_path_integral = path_total;
 
@@ -276,15 +278,8 @@ io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp&
   t.identity.problem_file_text = problem.problem_text;
   t.identity.created = io::utc_timestamp();
 
-  // Units: a coordinate whose scale came from the length scale is a length.
-  std::vector<std::string> unit(static_cast<size_t>(n), "rad");
-  for (int j = 0; j < n; ++j)
-    for (size_t i = 0; i < robot.linkage_coordinates.size(); ++i) {
-      const auto& lc = robot.linkage_coordinates[i];
-      const auto& body = robot.bodies[static_cast<size_t>(lc.body_index)];
-      const bool is_length = body.joint == robot::JointKind::prismatic || (body.joint == robot::JointKind::planar && lc.component < 2);
-      if (is_length && robot.transmission(static_cast<Eigen::Index>(i), j) != 0.0) unit[static_cast<size_t>(j)] = "m";
-    }
+  std::vector<std::string> unit;
+  for (int j = 0; j < n; ++j) unit.push_back(robot.coordinate_unit(j));
   auto combination_unit = [&](const Eigen::VectorXd& c) {
     for (int j = 0; j < n; ++j)
       if (c[j] != 0.0 && unit[static_cast<size_t>(j)] == "m") return std::string("m");

@@ -38,6 +38,18 @@ int RobotDescription::coordinate_index(const std::string& name) const {
   return -1;
 }
 
+bool RobotDescription::is_length_linkage_coordinate(size_t i) const {
+  const auto& lc = linkage_coordinates.at(i);
+  const auto& body = bodies.at(static_cast<size_t>(lc.body_index));
+  return body.joint == JointKind::prismatic || (body.joint == JointKind::planar && lc.component < 2);
+}
+
+std::string RobotDescription::coordinate_unit(int j) const {
+  for (size_t i = 0; i < linkage_coordinates.size(); ++i)
+    if (is_length_linkage_coordinate(i) && transmission(static_cast<Eigen::Index>(i), j) != 0.0) return "m";
+  return "rad";
+}
+
 int RobotDescription::body_index(const std::string& name) const {
   for (size_t i = 0; i < bodies.size(); ++i)
     if (bodies[i].name == name) return static_cast<int>(i);

@@ -110,7 +110,18 @@ struct SolverSettings {
   opt::DerivativeMode derivatives = opt::DerivativeMode::exact;
   int print_level = 0;
   std::map<std::string, opt::OptionValue> options;  ///< passed to the solver by name
+  /// Feasibility stages run before the solver `name`, in order: each is a Levenberg–Marquardt
+  /// solve ("lm", the cost ignored) from the previous stage's point, with the listed constraint
+  /// groups (relaxable_constraint_groups()) switched off. Empty: no stages.
+  std::vector<std::vector<std::string>> feasibility_stages;
 };
+
+/// The names `feasibility_stages` may relax: speed, domain_fractions, contact_start_force,
+/// clearance, friction, torque_limits, normal_force, phase_monotone, workspace.
+const std::vector<std::string>& relaxable_constraint_groups();
+
+/// `constraints` with the named groups switched off. Throws gait::ConfigError for an unknown name.
+ConstraintSettings relaxed(ConstraintSettings constraints, const std::vector<std::string>& groups);
 
 /// Where the closed loop's flow, guard and reset Jacobians inside the sensitivity integration
 /// come from (the sensitivities themselves are always integrated by CVODES with the saltation

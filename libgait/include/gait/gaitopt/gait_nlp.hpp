@@ -65,6 +65,12 @@ struct Phase {
   bool re_origin = false;        ///< its end guard is the re-origin guard (the step ends here)
 };
 
+/// The rows of the "path" constraint set hold r = √(I + ε²) − ε of each scaled violation integral
+/// I, with ε = √path_tolerance / 10 (an L2 norm of the violation with a gradient of order one near
+/// the bound). path_row_smoothing gives ε; path_row_integral inverts r to I.
+double path_row_smoothing(double path_tolerance);
+double path_row_integral(double row_value, double path_tolerance);
+
 /// The phases of one step: from the domain entered by the re-origin reset around the cycle back
 /// to it. Throws gait::ConfigError if there is no re-origin guard, the cycle does not close
 /// within num_domains() phases, or a hybrid-model domain occurs twice in it.

@@ -78,7 +78,7 @@ AcceptanceCriteria default_criteria(const OptimisationDescription& description);
 
 /// How to run one optimisation (overrides of the problem's [optimisation.solver] table).
 struct OptimiseOptions {
-  std::optional<std::string> solver;     ///< ipopt, nlopt-slsqp, nlopt-cobyla
+  std::optional<std::string> solver;     ///< ipopt, nlopt-slsqp, nlopt-cobyla, lm
   std::optional<double> max_time;        ///< s of wall time
   std::optional<int> max_iterations;
   std::optional<opt::DerivativeMode> derivatives;

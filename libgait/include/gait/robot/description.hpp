@@ -161,6 +161,12 @@ struct RobotDescription {
   int coordinate_index(const std::string& name) const;
   int body_index(const std::string& name) const;
   int point_index(const std::string& name) const;
+  /// Whether linkage coordinate i is a length (it drives a prismatic joint or a planar joint's x
+  /// or z), not an angle.
+  bool is_length_linkage_coordinate(size_t i) const;
+  /// The unit of generalised coordinate j: "m" when it drives any length linkage coordinate,
+  /// otherwise "rad".
+  std::string coordinate_unit(int j) const;
 };
 
 /// Reads and validates a robot file (docs/robot-files.md). The [hybrid] table is not read here
