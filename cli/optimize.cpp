@@ -82,33 +82,49 @@ int run(const OptimizeOptions& o) {
     return std::max(*limit - used, 1e-3);
   };
   const auto& stages = problem.description.solver.feasibility_stages;
+  const double speed_step = problem.description.solver.feasibility_speed_step;
+  double start_speed = std::nan("");  // of the latest stage's gait, when it simulated
   for (size_t k = 0; k < stages.size(); ++k) {
     gaitopt::OptimisationDescription staged = problem.description;
     staged.constraints = gaitopt::relaxed(staged.constraints, stages[k]);
-    const gaitopt::GaitNlp stage_nlp(problem.closed_loop, staged, speed, start);
     std::string relaxed_names;
     for (const auto& g : stages[k]) relaxed_names += (relaxed_names.empty() ? "" : ", ") + g;
-    if (!o.quiet)
-      log << "feasibility stage " << k + 1 << " of " << stages.size() << " (lm"
-          << (relaxed_names.empty() ? ", every constraint" : ", relaxed: " + relaxed_names) << "): "
-          << stage_nlp.problem().num_constraints() << " constraints\n";
-    gaitopt::OptimiseOptions stage_options = options;
-    stage_options.solver = "lm";
-    stage_options.derivative_test = false;
-    stage_options.max_time = remaining();
-    const std::unique_ptr<opt::Solver> lm = solvers::make_solver("lm");
-    const gaitopt::OptimiseResult r =
-        gaitopt::optimise(stage_nlp, *lm, stage_options, gaitopt::default_criteria(staged));
-    const opt::Solution& reached = !r.solve.best_point.empty() ? r.solve.best_point : r.solve.final_point;
-    if (!o.quiet) {
-      log << "feasibility stage " << k + 1 << ": " << opt::to_string(r.solve.status) << " (" << r.solve.solver_status
-          << "), " << r.solve.iterations << " iterations";
-      if (!reached.empty() && reached.max_violation() > 0.0)
-        log << ", largest violation " << reached.max_violation() << " in '" << reached.most_violated_set() << "'";
-      log << "\n";
+    // Speed continuation: target speeds from the start gait's speed to the goal, speed_step apart.
+    std::vector<double> targets;
+    if (staged.constraints.speed && std::isfinite(start_speed) && std::abs(start_speed - speed) > speed_step) {
+      const int pieces = static_cast<int>(std::ceil(std::abs(speed - start_speed) / speed_step));
+      for (int i = 1; i < pieces; ++i) targets.push_back(start_speed + (speed - start_speed) * i / pieces);
     }
-    // A stage that fails still hands on its best point; the main solve reports what remains.
-    start = r.best;
+    targets.push_back(speed);
+    for (const double target : targets) {
+      const gaitopt::GaitNlp stage_nlp(problem.closed_loop, staged, target, start);
+      if (!o.quiet)
+        log << "feasibility stage " << k + 1 << " of " << stages.size() << " (lm"
+            << (relaxed_names.empty() ? ", every constraint" : ", relaxed: " + relaxed_names)
+            << (staged.constraints.speed ? ", speed " + std::to_string(target) + " m/s" : std::string()) << "): "
+            << stage_nlp.problem().num_constraints() << " constraints\n";
+      gaitopt::OptimiseOptions stage_options = options;
+      stage_options.solver = "lm";
+      stage_options.derivative_test = false;
+      stage_options.max_time = remaining();
+      const std::unique_ptr<opt::Solver> lm = solvers::make_solver("lm");
+      gaitopt::OptimisationDescription judged = staged;
+      judged.speed = target;
+      const gaitopt::OptimiseResult r =
+          gaitopt::optimise(stage_nlp, *lm, stage_options, gaitopt::default_criteria(judged));
+      const opt::Solution& reached = !r.solve.best_point.empty() ? r.solve.best_point : r.solve.final_point;
+      if (!o.quiet) {
+        log << "feasibility stage " << k + 1 << ": " << opt::to_string(r.solve.status) << " (" << r.solve.solver_status
+            << "), " << r.solve.iterations << " iterations";
+        if (!reached.empty() && reached.max_violation() > 0.0)
+          log << ", largest violation " << reached.max_violation() << " in '" << reached.most_violated_set() << "'";
+        if (r.acceptance.metrics.simulated) log << ", speed " << r.acceptance.metrics.speed << " m/s";
+        log << "\n";
+      }
+      // A stage that fails still hands on its best point; the main solve reports what remains.
+      start = r.best;
+      start_speed = r.acceptance.metrics.simulated ? r.acceptance.metrics.speed : std::nan("");
+    }
   }
   options.max_time = remaining();
 

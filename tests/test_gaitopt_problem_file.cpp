@@ -79,6 +79,7 @@ max_iterations = 77
 max_time = 12.5
 derivatives = "central_difference"
 options = { xtol_rel = 1e-6 }
+feasibility_stages = [["speed", "clearance"], []]
 
 [optimisation.simulation]
 rel_tol = 1e-7
@@ -117,6 +118,9 @@ settle_steps = 3
   EXPECT_EQ(d.solver.derivatives, gait::opt::DerivativeMode::central_difference);
   ASSERT_EQ(d.solver.options.count("xtol_rel"), 1u);
   EXPECT_DOUBLE_EQ(std::get<double>(d.solver.options.at("xtol_rel")), 1e-6);
+  ASSERT_EQ(d.solver.feasibility_stages.size(), 2u);
+  EXPECT_EQ(d.solver.feasibility_stages[0], (std::vector<std::string>{"speed", "clearance"}));
+  EXPECT_TRUE(d.solver.feasibility_stages[1].empty());
   EXPECT_DOUBLE_EQ(d.simulation.rel_tol, 1e-7);
   EXPECT_EQ(d.initial_guess.method, gait::gaitopt::GuessMethod::walking);
   EXPECT_EQ(d.initial_guess.settle_steps, 3);
@@ -181,6 +185,10 @@ INSTANTIATE_TEST_SUITE_P(
                 "optimisation\\.constraints\\.domain_fractions\\.single_support", "lower must not exceed upper"},
         BadCase{"solver_name", "[optimisation]\nspeed = 1.0\n[optimisation.solver]\nname = \"snopt\"\n",
                 "optimisation\\.solver\\.name", "unknown solver 'snopt'"},
+        BadCase{"stage_group", "[optimisation]\nspeed = 1.0\n[optimisation.solver]\nfeasibility_stages = [[\"gravity\"]]\n",
+                "optimisation\\.solver\\.feasibility_stages", "unknown constraint group 'gravity'"},
+        BadCase{"stage_shape", "[optimisation]\nspeed = 1.0\n[optimisation.solver]\nfeasibility_stages = [\"speed\"]\n",
+                "optimisation\\.solver\\.feasibility_stages", "expected an array of stages"},
         BadCase{"guess_missing",
                 "[optimisation]\nspeed = 1.0\n[optimisation.initial_guess]\nmethod = \"slip\"\nleg_length = 0.8\n",
                 "optimisation\\.initial_guess", "needs 'leg_stiffness'"},

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include "gait/opt/solve_session.hpp"
 
@@ -16,6 +17,7 @@ namespace {
 struct Settings {
   double initial_damping = 1e-2;
   double max_damping = 1e8;
+  double min_progress = 1e-2;  // relative fall of ‖v‖² over 5 iterations below which it has stalled
 };
 
 std::string scientific(double value) {
@@ -27,9 +29,12 @@ std::string scientific(double value) {
 Settings read_settings(const SolverOptions& options) {
   Settings s;
   for (const auto& [key, value] : options.solver_specific) {
-    double* target = key == "initial_damping" ? &s.initial_damping : key == "max_damping" ? &s.max_damping : nullptr;
+    double* target = key == "initial_damping" ? &s.initial_damping
+                     : key == "max_damping"   ? &s.max_damping
+                     : key == "min_progress"  ? &s.min_progress
+                                              : nullptr;
     if (target == nullptr)
-      throw ConfigError("lm: unknown solver option '" + key + "' (valid: initial_damping, max_damping)");
+      throw ConfigError("lm: unknown solver option '" + key + "' (valid: initial_damping, max_damping, min_progress)");
     if (const double* d = std::get_if<double>(&value))
       *target = *d;
     else if (const int* i = std::get_if<int>(&value))
@@ -74,6 +79,9 @@ SolveResult LevenbergMarquardtSolver::solve(const Problem& problem, const Solver
   Eigen::VectorXd g(m), v(m), active(m), values(static_cast<Eigen::Index>(structure.size()));
   Eigen::VectorXd trial(n), g_trial(m), v_trial(m);
   Eigen::MatrixXd J(m, n);
+  Eigen::VectorXd z_previous, g_previous;
+  std::vector<double> merits;  // ½‖v‖² at each iterate whose Jacobian was evaluated
+  bool has_previous = false;
   double damping = settings.initial_damping;
 
   auto finish = [&](SolveStatus status, const std::string& why, int iterations) {
@@ -99,8 +107,20 @@ SolveResult LevenbergMarquardtSolver::solve(const Problem& problem, const Solver
     }
     if (iteration >= options.max_iterations) return finish(SolveStatus::max_iterations, "iteration limit", iteration);
 
-    if (!session.jacobian_values(z.data(), values.data()))
-      return finish(SolveStatus::evaluation_error, "the constraint Jacobian cannot be evaluated", iteration);
+    if (!session.jacobian_values(z.data(), values.data())) {
+      // A point whose values are finite but whose sensitivities are not (e.g. a guard crossed
+      // tangentially): step back to the previous iterate with more damping.
+      if (session.stop_reason() == SolveSession::StopReason::evaluation_error || !has_previous)
+        return finish(SolveStatus::evaluation_error, "the constraint Jacobian cannot be evaluated", iteration);
+      z = z_previous;
+      g = g_previous;
+      violation(g, session.g_lower(), session.g_upper(), v, &active);
+      damping *= 4.0;
+      has_previous = false;
+      if (damping > settings.max_damping)
+        return finish(SolveStatus::evaluation_error, "the constraint Jacobian cannot be evaluated", iteration);
+      continue;
+    }
     J.setZero();
     for (size_t k = 0; k < structure.size(); ++k)
       J(structure[k].row, structure[k].col) = active[structure[k].row] * values[static_cast<Eigen::Index>(k)];
@@ -111,6 +131,14 @@ SolveResult LevenbergMarquardtSolver::solve(const Problem& problem, const Solver
       if ((z[j] <= lower[j] + room && gradient[j] > 0.0) || (z[j] >= upper[j] - room && gradient[j] < 0.0))
         J.col(j).setZero();
     }
+    // Stagnation: accepted steps that no longer lower the violation meaningfully.
+    merits.push_back(v.squaredNorm());
+    constexpr size_t window = 5;
+    if (merits.size() > window && merits.back() > (1.0 - settings.min_progress) * merits[merits.size() - 1 - window])
+      return finish(SolveStatus::infeasible,
+                    "stalled: the violation fell by less than " + scientific(100 * settings.min_progress) +
+                        " % over 5 iterations (a local minimum of the violation, largest " + scientific(largest) + ")",
+                    iteration);
     const Eigen::MatrixXd normal = J.transpose() * J;
     const Eigen::VectorXd rhs = -(J.transpose() * v);
     const double merit = v.squaredNorm();
@@ -125,6 +153,9 @@ SolveResult LevenbergMarquardtSolver::solve(const Problem& problem, const Solver
       if (session.constraints(trial.data(), g_trial.data())) {
         violation(g_trial, session.g_lower(), session.g_upper(), v_trial, nullptr);
         if (v_trial.squaredNorm() < merit) {
+          z_previous = z;
+          g_previous = g;
+          has_previous = true;
           z = trial;
           g = g_trial;
           violation(g, session.g_lower(), session.g_upper(), v, &active);

@@ -114,6 +114,9 @@ struct SolverSettings {
   /// solve ("lm", the cost ignored) from the previous stage's point, with the listed constraint
   /// groups (relaxable_constraint_groups()) switched off. Empty: no stages.
   std::vector<std::vector<std::string>> feasibility_stages;
+  /// m/s: a stage that enforces the speed, starting from a gait whose speed differs from the
+  /// target by more than this, first solves at intermediate target speeds this far apart.
+  double feasibility_speed_step = 0.05;
 };
 
 /// The names `feasibility_stages` may relax: speed, domain_fractions, contact_start_force,

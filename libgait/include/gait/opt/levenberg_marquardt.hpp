@@ -21,12 +21,14 @@
 ///
 /// Ends with
 /// - converged: the largest scaled violation ≤ SolverOptions::constraint_tolerance;
-/// - infeasible: no trial step lowers ‖v‖, even at the largest damping. The iterate is a local
-///   minimum of the violation;
+/// - infeasible: no trial step lowers ‖v‖, even at the largest damping, or ‖v‖² fell by less than
+///   `min_progress` (relative) over the last 5 iterations. The iterate is (near) a local minimum of
+///   the violation;
 /// - max_iterations, max_time, user_stop, evaluation_error, as for the other solvers.
 /// Dense linear algebra: meant for problems of up to a few hundred variables.
 ///
-/// solver_specific options: "initial_damping" (double, default 1e-2), "max_damping" (double, default 1e8).
+/// solver_specific options: "initial_damping" (default 1e-2), "max_damping" (default 1e8),
+/// "min_progress" (default 1e-2).
 #include "gait/opt/solver.hpp"
 
 #include <memory>
