@@ -89,15 +89,8 @@ int run(const OptimizeOptions& o) {
     staged.constraints = gaitopt::relaxed(staged.constraints, stages[k]);
     std::string relaxed_names;
     for (const auto& g : stages[k]) relaxed_names += (relaxed_names.empty() ? "" : ", ") + g;
-    // Speed continuation: target speeds from the start gait's speed to the goal, speed_step apart.
-    std::vector<double> targets;
-    if (staged.constraints.speed && std::isfinite(start_speed) && std::abs(start_speed - speed) > speed_step) {
-      const int pieces = static_cast<int>(std::ceil(std::abs(speed - start_speed) / speed_step));
-      for (int i = 1; i < pieces; ++i) targets.push_back(start_speed + (speed - start_speed) * i / pieces);
-    }
-    targets.push_back(speed);
-    for (const double target : targets) {
-      const gaitopt::GaitNlp stage_nlp(problem.closed_loop, staged, target, start);
+    const auto solve_stage = [&](double target, const gaitopt::GaitPoint& from) {
+      const gaitopt::GaitNlp stage_nlp(problem.closed_loop, staged, target, from);
       if (!o.quiet)
         log << "feasibility stage " << k + 1 << " of " << stages.size() << " (lm"
             << (relaxed_names.empty() ? ", every constraint" : ", relaxed: " + relaxed_names)
@@ -110,8 +103,7 @@ int run(const OptimizeOptions& o) {
       const std::unique_ptr<opt::Solver> lm = solvers::make_solver("lm");
       gaitopt::OptimisationDescription judged = staged;
       judged.speed = target;
-      const gaitopt::OptimiseResult r =
-          gaitopt::optimise(stage_nlp, *lm, stage_options, gaitopt::default_criteria(judged));
+      gaitopt::OptimiseResult r = gaitopt::optimise(stage_nlp, *lm, stage_options, gaitopt::default_criteria(judged));
       const opt::Solution& reached = !r.solve.best_point.empty() ? r.solve.best_point : r.solve.final_point;
       if (!o.quiet) {
         log << "feasibility stage " << k + 1 << ": " << opt::to_string(r.solve.status) << " (" << r.solve.solver_status
@@ -121,10 +113,35 @@ int run(const OptimizeOptions& o) {
         if (r.acceptance.metrics.simulated) log << ", speed " << r.acceptance.metrics.speed << " m/s";
         log << "\n";
       }
-      // A stage that fails still hands on its best point; the main solve reports what remains.
-      start = r.best;
-      start_speed = r.acceptance.metrics.simulated ? r.acceptance.metrics.speed : std::nan("");
+      return r;
+    };
+    const auto speed_of = [](const gaitopt::OptimiseResult& r) {
+      return r.acceptance.metrics.simulated ? r.acceptance.metrics.speed : std::nan("");
+    };
+    // Speed continuation from the last feasible gait: the target moves towards the goal by at
+    // most speed_step; a target that stalls is retried at half the distance, down to an eighth.
+    if (staged.constraints.speed && std::isfinite(start_speed) && std::abs(start_speed - speed) > speed_step) {
+      gaitopt::GaitPoint feasible = start;
+      double feasible_speed = start_speed, step = speed_step;
+      while (std::abs(speed - feasible_speed) > speed_step && step >= speed_step / 8 && !interrupt_flag() &&
+             remaining().value_or(1e9) > 1.0) {
+        const double target = feasible_speed + std::copysign(step, speed - feasible_speed);
+        const gaitopt::OptimiseResult r = solve_stage(target, feasible);
+        if (r.solve.succeeded()) {
+          feasible = r.best;
+          feasible_speed = target;
+          step = std::min(1.5 * step, speed_step);
+        } else {
+          step /= 2;
+        }
+      }
+      start = feasible;
     }
+    // The goal speed (or no speed constraint). A stage that fails still hands on its best point;
+    // the main solve reports what remains.
+    const gaitopt::OptimiseResult r = solve_stage(speed, start);
+    start = r.best;
+    start_speed = speed_of(r);
   }
   options.max_time = remaining();
 
@@ -198,15 +215,13 @@ int run(const OptimizeOptions& o) {
 void register_optimize(CLI::App& app, Commands& commands) {
   auto options = std::make_shared<OptimizeOptions>();
   CLI::App* sub = app.add_subcommand("optimize", "Design a periodic gait by optimisation (docs/optimisation-problems.md)");
-  sub->add_option("problem", options->problem, "Problem file (TOML) with an [optimisation] section")
-      ->required()
-      ->check(CLI::ExistingFile);
+  // No CLI::ExistingFile checks: a missing input file is exit 66 (no input), not a usage error.
+  sub->add_option("problem", options->problem, "Problem file (TOML) with an [optimisation] section")->required();
   sub->add_option("-o,--output", options->output, "Gait table to write (HDF5), also when the solve fails")->required();
   sub->add_option("--speed", options->speed, "Target average speed in m/s (overrides optimisation.speed)");
   sub->add_option("--solver", options->solver, "ipopt, nlopt-slsqp, nlopt-cobyla, or lm (feasibility only) (overrides optimisation.solver.name)")
       ->check(CLI::IsMember({"ipopt", "nlopt-slsqp", "nlopt-cobyla", "lm"}));
-  sub->add_option("--init", options->init, "Start from an earlier gait table written by gait optimize")
-      ->check(CLI::ExistingFile);
+  sub->add_option("--init", options->init, "Start from an earlier gait table written by gait optimize");
   sub->add_option("--max-time", options->max_time, "Wall-time limit in s; the best point is written when it is hit");
   sub->add_option("--max-iterations", options->max_iterations, "Iteration limit (NLopt: evaluations)");
   sub->add_option("--derivatives", options->derivatives, "exact (default), forward or central finite differences")

@@ -1,0 +1,51 @@
+#!/usr/bin/env bash
+# gait optimize: bad input gets its documented exit code and names what is wrong; a solve cut
+# short by its iteration limit exits 1 and still writes the best point as a readable gait table;
+# feasibility stages run before the main solver and say so; --solver lm is accepted. RABBIT
+# walking keeps it to seconds. Run by CTest as
+#   bash optimize.sh GAIT_EXE SOURCE_DIR BINARY_DIR
+set -u
+gait="$1"
+src="$2"
+out_dir="$3/cli_optimize"
+fail() { echo "FAIL: $*"; exit 1; }
+rm -rf "$out_dir" && mkdir -p "$out_dir"
+rabbit="$src/problems/rabbit_walking.toml"
+
+"$gait" optimize "$out_dir/missing.toml" -o "$out_dir/x.h5" >/dev/null 2>&1; rc=$?
+[ "$rc" -eq 66 ] || fail "missing problem file: exit $rc, expected 66"
+
+"$gait" optimize "$rabbit" -o "$out_dir/x.h5" --solver snopt >/dev/null 2>&1; rc=$?
+[ "$rc" -eq 64 ] || fail "unknown solver: exit $rc, expected 64"
+
+# A problem file whose stage list names an unknown constraint group: 65, naming file, key, reason.
+bad="$out_dir/bad_stage.toml"
+sed "s|\.\./data/robots/|$src/data/robots/|" "$rabbit" >"$bad"
+sed -i 's/^\[optimisation.solver\]$/[optimisation.solver]\nfeasibility_stages = [["gravity"]]/' "$bad"
+message=$("$gait" optimize "$bad" -o "$out_dir/x.h5" 2>&1 >/dev/null); rc=$?
+[ "$rc" -eq 65 ] || fail "unknown constraint group: exit $rc, expected 65 ($message)"
+case "$message" in
+  *bad_stage.toml:*optimisation.solver.feasibility_stages*"unknown constraint group 'gravity'"*) ;;
+  *) fail "message does not name file, key and reason: $message" ;;
+esac
+
+# Two Ipopt iterations: not converged (exit 1), best point written, table readable by export.
+table="$out_dir/rabbit.h5"
+log=$("$gait" optimize "$rabbit" -o "$table" --max-iterations 2 2>&1); rc=$?
+[ "$rc" -eq 1 ] || fail "iteration-limited solve: exit $rc, expected 1"
+[ -s "$table" ] || fail "no gait table written for the best point"
+echo "$log" | grep -q "status: max_iterations" || fail "status line missing: $log"
+"$gait" export "$table" --format json -o "$out_dir/rabbit.json" || fail "export of the written table exited $?"
+
+# One feasibility stage (speed relaxed), then the main solver, here lm with one iteration each.
+staged="$out_dir/staged.toml"
+sed "s|\.\./data/robots/|$src/data/robots/|" "$rabbit" >"$staged"
+sed -i 's/^\[optimisation.solver\]$/[optimisation.solver]\nfeasibility_stages = [["speed"]]/' "$staged"
+sed -i '/^options = /d' "$staged"
+log=$("$gait" optimize "$staged" -o "$out_dir/staged.h5" --solver lm --max-iterations 1 2>&1); rc=$?
+[ "$rc" -eq 1 ] || fail "one-iteration lm solve: exit $rc, expected 1 ($log)"
+echo "$log" | grep -q "feasibility stage 1 of 1 (lm, relaxed: speed)" || fail "stage header missing: $log"
+echo "$log" | grep -q "feasibility stage 1: max_iterations" || fail "stage result missing: $log"
+echo "$log" | grep -q "solver lm, target speed" || fail "main solve header missing: $log"
+[ -s "$out_dir/staged.h5" ] || fail "no gait table from the staged solve"
+echo "optimize: ok"
