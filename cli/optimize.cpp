@@ -144,6 +144,13 @@ int run(const OptimizeOptions& o) {
     start_speed = speed_of(r);
   }
   options.max_time = remaining();
+  // The polish gets a share of the time limit: min(120 s, 20 %) of what is left.
+  const bool polish = problem.description.solver.polish && solver->name() != "lm";
+  std::optional<double> polish_reserve;
+  if (polish && options.max_time) {
+    polish_reserve = std::min(120.0, 0.2 * *options.max_time);
+    options.max_time = *options.max_time - *polish_reserve;
+  }
 
   const gaitopt::GaitNlp nlp(problem.closed_loop, problem.description, speed, start);
   if (!o.quiet)
@@ -151,8 +158,30 @@ int run(const OptimizeOptions& o) {
         << " constraints, " << nlp.phases().size() << " phases; solver " << solver->name() << ", target speed "
         << speed << " m/s\n";
   const gaitopt::AcceptanceCriteria criteria = gaitopt::default_criteria(problem.description);
-  const gaitopt::OptimiseResult result = gaitopt::optimise(nlp, *solver, options, criteria);
+  gaitopt::OptimiseResult result = gaitopt::optimise(nlp, *solver, options, criteria);
   const opt::SolveResult& s = result.solve;
+  // Polish ([optimisation.solver] polish): when the main solver did not converge, an lm solve
+  // with every constraint from its best point. A feasible polished point replaces the best point
+  // in the output; the cost is not minimised further, so the exit code still says "not converged".
+  std::optional<double> polished_violation;  // of the point written, when the polish replaced it
+  if (polish && !s.succeeded() && !interrupt_flag()) {
+    const gaitopt::GaitNlp polish_nlp(problem.closed_loop, problem.description, speed, result.best);
+    gaitopt::OptimiseOptions polish_options = options;
+    polish_options.solver = "lm";
+    polish_options.derivative_test = false;
+    polish_options.max_time = polish_reserve;
+    const std::unique_ptr<opt::Solver> lm = solvers::make_solver("lm");
+    if (!o.quiet) log << "polish (lm, every constraint) from the best point of " << solver->name() << "\n";
+    const gaitopt::OptimiseResult polished = gaitopt::optimise(polish_nlp, *lm, polish_options, criteria);
+    if (!o.quiet)
+      log << "polish: " << opt::to_string(polished.solve.status) << " (" << polished.solve.solver_status << ")\n";
+    if (polished.solve.succeeded()) {
+      result.best = polished.best;
+      result.best_cost = polished.best_cost;
+      result.acceptance = polished.acceptance;
+      polished_violation = polished.solve.final_point.max_violation();
+    }
+  }
 
   const io::GaitTable table = gaitopt::make_gait_table(problem, nlp, result.best, result.acceptance, &s);
   io::write_gait_table(table, o.output);
@@ -181,6 +210,7 @@ int run(const OptimizeOptions& o) {
     j["cost_kind"] = gaitopt::to_string(problem.description.cost.kind);
     j["max_violation"] = best.empty() ? nullptr : nlohmann::json(best.max_violation());
     j["most_violated_set"] = best.empty() ? "" : best.most_violated_set();
+    j["polished_violation"] = polished_violation ? nlohmann::json(*polished_violation) : nullptr;
     j["converged"] = converged;
     j["accepted"] = accepted;
     nlohmann::json checks = nlohmann::json::array();
@@ -202,6 +232,9 @@ int run(const OptimizeOptions& o) {
     if (!best.empty())
       log << "best point: cost " << result.best_cost << ", largest violation " << best.max_violation()
           << (best.most_violated_set().empty() ? "" : " in '" + best.most_violated_set() + "'") << "\n";
+    if (polished_violation)
+      log << "polished to a feasible point: largest violation " << *polished_violation
+          << " (the point written; its cost is not minimised)\n";
     for (const auto& c : result.acceptance.checks) log << (c.passed ? "  ok    " : "  FAIL  ") << c.name << ": " << c.detail << "\n";
     log << "wrote " << o.output << (converged && accepted ? "" : " (best point; not an accepted gait)") << "\n";
   }

@@ -215,7 +215,7 @@ opt::DerivativeMode derivative_mode(TableReader& t, const char* key) {
 
 void read_solver(TableReader& t, SolverSettings& s) {
   hzd::check_keys(t, {"name", "tolerance", "constraint_tolerance", "max_iterations", "max_time", "derivatives",
-                      "print_level", "options", "feasibility_stages", "feasibility_speed_step"});
+                      "print_level", "options", "feasibility_stages", "feasibility_speed_step", "polish"});
   s.name = t.optional_string("name").value_or("ipopt");
   if (s.name != "ipopt" && s.name != "nlopt-slsqp" && s.name != "nlopt-cobyla" && s.name != "lm")
     t.fail("name", "unknown solver '" + s.name + "' (ipopt, nlopt-slsqp, nlopt-cobyla, lm)");
@@ -264,6 +264,7 @@ void read_solver(TableReader& t, SolverSettings& s) {
     }
   }
   s.feasibility_speed_step = positive(t, "feasibility_speed_step", 0.05);
+  s.polish = t.optional_boolean("polish").value_or(false);
 }
 
 void read_simulation(TableReader& t, SimulationSettings& s) {

@@ -117,6 +117,9 @@ struct SolverSettings {
   /// m/s: a stage that enforces the speed, starting from a gait whose speed differs from the
   /// target by more than this, first solves at intermediate target speeds this far apart.
   double feasibility_speed_step = 0.05;
+  /// When the main solver ends without converging, an "lm" solve with every constraint from its
+  /// best point; a feasible result replaces the best point written (gait optimize).
+  bool polish = false;
 };
 
 /// The names `feasibility_stages` may relax: speed, domain_fractions, contact_start_force,
