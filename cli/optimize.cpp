@@ -179,6 +179,7 @@ int run(const OptimizeOptions& o) {
       result.best = polished.best;
       result.best_cost = polished.best_cost;
       result.acceptance = polished.acceptance;
+      result.refinement = polished.refinement;
       polished_violation = polished.solve.final_point.max_violation();
     }
   }
@@ -235,6 +236,11 @@ int run(const OptimizeOptions& o) {
     if (polished_violation)
       log << "polished to a feasible point: largest violation " << *polished_violation
           << " (the point written; its cost is not minimised)\n";
+    const gaitopt::PeriodicRefinement& refined = result.refinement;
+    if (refined.newton_steps > 0 || !refined.message.empty())
+      log << "periodic start (single shooting, parameters held): max |P(x) - x| " << refined.initial_error << " -> "
+          << refined.final_error << " in " << refined.newton_steps << " Newton steps"
+          << (refined.converged ? "" : "; not used: " + refined.message) << "\n";
     for (const auto& c : result.acceptance.checks) log << (c.passed ? "  ok    " : "  FAIL  ") << c.name << ": " << c.detail << "\n";
     log << "wrote " << o.output << (converged && accepted ? "" : " (best point; not an accepted gait)") << "\n";
   }

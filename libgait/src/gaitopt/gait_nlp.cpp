@@ -1043,10 +1043,13 @@ double GaitNlp::cost(const Eigen::VectorXd& w) const {
   return evaluator.objective(w) / impl_->cost_weight;
 }
 
-PhaseOutcome GaitNlp::simulate_phase(const GaitPoint& gait, int k, double sample_dt) const {
+PhaseOutcome GaitNlp::simulate_phase(const GaitPoint& gait, int k, double sample_dt, double tolerance_factor) const {
   const Core& C = *impl_->core;
   const Phase& ph = C.phases.at(static_cast<size_t>(k));
   sim::SimulationOptions o = C.simulation_options(false);
+  o.rel_tol *= tolerance_factor;
+  o.abs_tol *= tolerance_factor;
+  o.max_num_steps = static_cast<long>(o.max_num_steps / std::min(tolerance_factor, 1.0));
   o.record_trajectory = sample_dt > 0.0;
   o.sample_dt = sample_dt;
   o.record_events = true;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <limits>
 #include <map>
@@ -11,6 +12,13 @@
 #include "gait/opt/evaluator.hpp"
 
 namespace gait::gaitopt {
+
+namespace {
+// The acceptance check and the periodic refinement simulate at tolerances this much tighter than
+// the optimisation's: the 1e-6 periodicity asked for sits just above the noise of one MABEL step at
+// rel_tol 1e-8 (Newton stalls at 2e-6 there).
+constexpr double kPeriodicityToleranceFactor = 1e-2;
+}  // namespace
 
 namespace {
 
@@ -82,7 +90,7 @@ AcceptanceReport check_gait(const GaitNlp& nlp, const GaitPoint& gait, const Acc
   Eigen::VectorXd accumulators = Eigen::VectorXd::Zero(st.num_accumulators);
   std::map<int, double> domain_time;
   for (int k = 0; k < K; ++k) {
-    PhaseOutcome out = nlp.simulate_phase(chained, k, sample_dt);
+    PhaseOutcome out = nlp.simulate_phase(chained, k, sample_dt, kPeriodicityToleranceFactor);
     if (!out.ok) {
       m.failure = out.failure;
       report.phases.push_back(std::move(out));
@@ -227,6 +235,87 @@ AcceptanceReport check_gait(const GaitNlp& nlp, const GaitPoint& gait, const Acc
   return report;
 }
 
+namespace {
+
+// One chained step from `start` (the first phase's (q, q̇)): the post-reset (q, q̇) after the last
+// phase, and the later phases' starts. False if a phase does not reach its guard.
+bool chained_step(const GaitNlp& nlp, const GaitPoint& gait, const Eigen::VectorXd& start, Eigen::VectorXd& end,
+                  std::vector<Eigen::VectorXd>* starts) {
+  const auto& st = nlp.closed_loop().state_layout();
+  const int n = nlp.closed_loop().plant().num_coordinates();
+  GaitPoint chained = gait;
+  chained.starts[0] = start;
+  const int K = static_cast<int>(nlp.phases().size());
+  for (int k = 0; k < K; ++k) {
+    const PhaseOutcome out = nlp.simulate_phase(chained, k, 0.0, kPeriodicityToleranceFactor);
+    if (!out.ok) return false;
+    Eigen::VectorXd next(2 * n);
+    next << out.x_plus.segment(st.q_offset, n), out.x_plus.segment(st.dq_offset, n);
+    if (k + 1 < K)
+      chained.starts[static_cast<size_t>(k + 1)] = next;
+    else
+      end = next;
+  }
+  if (starts) *starts = chained.starts;
+  return true;
+}
+
+}  // namespace
+
+PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, double tolerance, int max_steps) {
+  PeriodicRefinement r;
+  Eigen::VectorXd x = gait.starts.at(0), end;
+  if (!chained_step(nlp, gait, x, end, nullptr)) {
+    r.message = "one chained step from the first phase's start does not complete";
+    return r;
+  }
+  Eigen::VectorXd F = end - x;
+  r.initial_error = r.final_error = F.cwiseAbs().maxCoeff();
+  const Eigen::Index m = x.size();
+  const Scales& sc = nlp.scales();
+  Eigen::VectorXd scale(m);
+  scale << sc.coordinate, sc.coordinate / sc.time;
+  for (; r.newton_steps < max_steps && r.final_error > tolerance; ++r.newton_steps) {
+    Eigen::MatrixXd J(m, m);  // dF/dx = dP/dx − I, central differences
+    for (Eigen::Index j = 0; j < m; ++j) {
+      // A step well above the simulation's noise (rel_tol 1e-8): the difference quotient is then
+      // good to about 1e-4, enough for Newton; at 1e-6 noise stalled it at 3e-6 on MABEL.
+      const double h = 1e-4 * std::max(std::abs(x[j]), scale[j]);
+      Eigen::VectorXd xp = x, xm = x, ep, em;
+      xp[j] += h;
+      xm[j] -= h;
+      if (!chained_step(nlp, gait, xp, ep, nullptr) || !chained_step(nlp, gait, xm, em, nullptr)) {
+        r.message = "a perturbed chained step does not complete";
+        return r;
+      }
+      J.col(j) = (ep - xp - (em - xm)) / (2 * h);
+    }
+    const Eigen::VectorXd dx = J.colPivHouseholderQr().solve(-F);
+    Eigen::VectorXd trial = x + dx, trial_end;
+    if (!chained_step(nlp, gait, trial, trial_end, nullptr)) {
+      r.message = "the Newton step leaves the gait's domain of attraction (a phase does not end)";
+      return r;
+    }
+    const Eigen::VectorXd trial_F = trial_end - trial;
+    if (!(trial_F.cwiseAbs().maxCoeff() < r.final_error)) break;  // at the simulation's noise
+    x = trial;
+    F = trial_F;
+    r.final_error = F.cwiseAbs().maxCoeff();
+  }
+  r.converged = r.final_error <= tolerance;
+  if (!r.converged) {
+    char text[64];
+    std::snprintf(text, sizeof text, "%.3e", r.final_error);
+    r.message = "max |P(x) - x| stayed at " + std::string(text) + " after " + std::to_string(r.newton_steps) +
+                " Newton steps";
+    return r;
+  }
+  std::vector<Eigen::VectorXd> starts;
+  chained_step(nlp, gait, x, end, &starts);
+  gait.starts = starts;
+  return r;
+}
+
 opt::SolverOptions solver_options(const OptimisationDescription& description, const OptimiseOptions& options) {
   const SolverSettings& s = description.solver;
   opt::SolverOptions o;
@@ -254,6 +343,7 @@ OptimiseResult optimise(const GaitNlp& nlp, opt::Solver& solver, const OptimiseO
   const Eigen::VectorXd w = best.empty() ? nlp.problem().initial_point() : best.x();
   result.best = nlp.decode(w);
   result.best_cost = best.empty() ? nlp.cost(w) : best.objective() / nlp.cost_weight();
+  if (!best.empty() && best.max_violation() <= 1e-3) result.refinement = refine_periodic_start(nlp, result.best);
   result.acceptance = check_gait(nlp, result.best, criteria);
   return result;
 }

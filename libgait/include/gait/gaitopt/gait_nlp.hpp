@@ -130,8 +130,10 @@ class GaitNlp {
   double cost_weight() const;
 
   /// Simulates phase k of a gait from its own start state (no sensitivities); the run is recorded
-  /// with samples every `sample_dt` seconds if sample_dt > 0.
-  PhaseOutcome simulate_phase(const GaitPoint& gait, int k, double sample_dt = 0.0) const;
+  /// with samples every `sample_dt` seconds if sample_dt > 0. The tolerances of the optimisation's
+  /// simulations are multiplied by `tolerance_factor`.
+  PhaseOutcome simulate_phase(const GaitPoint& gait, int k, double sample_dt = 0.0,
+                              double tolerance_factor = 1.0) const;
 
   /// Settings of the phase simulations (tolerances, t_max, one event).
   sim::SimulationOptions simulation_options(bool sensitivities) const;

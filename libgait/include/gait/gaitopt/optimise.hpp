@@ -73,6 +73,27 @@ struct AcceptanceReport {
 AcceptanceReport check_gait(const GaitNlp& nlp, const GaitPoint& gait, const AcceptanceCriteria& criteria,
                             double sample_dt = 2e-3);
 
+/// What refine_periodic_start did.
+struct PeriodicRefinement {
+  bool converged = false;
+  int newton_steps = 0;
+  double initial_error = 0.0;  ///< max |x(T) − x(0)| of one chained step before
+  double final_error = 0.0;    ///< and after
+  std::string message;
+};
+
+/// Makes the gait periodic by single shooting. The controller parameters are held; Newton on
+/// F(x₀) = P(x₀) − x₀, with P one chained step from the first phase's start (q, q̇) and its Jacobian
+/// by central differences. The starts of the later phases are then the chained states. Multiple
+/// shooting leaves continuity errors at the level of the simulation's noise (MABEL: 2e-7 scaled),
+/// and one chained step amplifies them to 1e-5–1e-4. The fixed point of the step map is what
+/// "periodic" means for the closed loop. The steps simulate at 1/100 of the optimisation's
+/// tolerances. Newton stops when a step no longer lowers max |F|, at the simulation's noise, or
+/// after `max_steps`. The gait is changed only when max |F| ≤ `tolerance`. The default is half the
+/// acceptance check's 1e-6; MABEL's noise floor at these tolerances is 0.7–2.5e-7.
+PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, double tolerance = 5e-7,
+                                         int max_steps = 6);
+
 /// Acceptance criteria of a problem: defaults with the problem's domain fractions.
 AcceptanceCriteria default_criteria(const OptimisationDescription& description);
 
@@ -92,7 +113,9 @@ opt::SolverOptions solver_options(const OptimisationDescription& description, co
 
 struct OptimiseResult {
   opt::SolveResult solve;
-  GaitPoint best;         ///< the best point seen (or the start if none was complete)
+  GaitPoint best;         ///< the best point seen (or the start if none was complete), its start
+                          ///< refined by refine_periodic_start when that converged
+  PeriodicRefinement refinement;  ///< run when the best point's largest violation is ≤ 1e-3
   double best_cost = 0.0;
   AcceptanceReport acceptance;
   bool converged() const { return solve.succeeded(); }
