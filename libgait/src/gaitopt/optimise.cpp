@@ -291,16 +291,19 @@ PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, do
       J.col(j) = (ep - xp - (em - xm)) / (2 * h);
     }
     const Eigen::VectorXd dx = J.colPivHouseholderQr().solve(-F);
-    Eigen::VectorXd trial = x + dx, trial_end;
-    if (!chained_step(nlp, gait, trial, trial_end, nullptr)) {
-      r.message = "the Newton step leaves the gait's domain of attraction (a phase does not end)";
-      return r;
+    // Backtracking: far from the orbit a full step can leave the gait's domain of attraction.
+    bool lowered = false;
+    for (double fraction = 1.0; fraction >= 1.0 / 16 && !lowered; fraction /= 2) {
+      Eigen::VectorXd trial = x + fraction * dx, trial_end;
+      if (!chained_step(nlp, gait, trial, trial_end, nullptr)) continue;
+      const Eigen::VectorXd trial_F = trial_end - trial;
+      if (!(trial_F.cwiseAbs().maxCoeff() < r.final_error)) continue;
+      x = trial;
+      F = trial_F;
+      r.final_error = F.cwiseAbs().maxCoeff();
+      lowered = true;
     }
-    const Eigen::VectorXd trial_F = trial_end - trial;
-    if (!(trial_F.cwiseAbs().maxCoeff() < r.final_error)) break;  // at the simulation's noise
-    x = trial;
-    F = trial_F;
-    r.final_error = F.cwiseAbs().maxCoeff();
+    if (!lowered) break;  // at the simulation's noise, or no step along dx completes
   }
   r.converged = r.final_error <= tolerance;
   if (!r.converged) {
