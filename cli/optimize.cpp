@@ -72,14 +72,24 @@ int run(const OptimizeOptions& o) {
   // Feasibility stages ([optimisation.solver] feasibility_stages): Levenberg–Marquardt solves, each
   // from the previous one's best point, the time limit shared with the main solve.
   const auto started = std::chrono::steady_clock::now();
+  const double file_limit = problem.description.solver.max_time;
+  const std::optional<double> limit =
+      o.max_time ? o.max_time : (std::isfinite(file_limit) ? std::optional<double>(file_limit) : std::nullopt);
   const auto remaining = [&]() -> std::optional<double> {
-    const std::optional<double> limit =
-        o.max_time ? o.max_time
-                   : (std::isfinite(problem.description.solver.max_time) ? std::optional<double>(problem.description.solver.max_time)
-                                                                         : std::nullopt);
     if (!limit) return std::nullopt;
     const double used = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
     return std::max(*limit - used, 1e-3);
+  };
+  // One Levenberg–Marquardt solve (a feasibility stage or the polish) with the command's options.
+  const auto solve_with_lm = [&](const gaitopt::GaitNlp& lm_nlp, std::optional<double> max_time,
+                                 const gaitopt::AcceptanceCriteria& lm_criteria, bool refine) {
+    gaitopt::OptimiseOptions lm_options = options;
+    lm_options.solver = "lm";
+    lm_options.derivative_test = false;
+    lm_options.max_time = max_time;
+    lm_options.refine_periodic_start = refine;
+    const std::unique_ptr<opt::Solver> lm = solvers::make_solver("lm");
+    return gaitopt::optimise(lm_nlp, *lm, lm_options, lm_criteria);
   };
   const auto& stages = problem.description.solver.feasibility_stages;
   const double speed_step = problem.description.solver.feasibility_speed_step;
@@ -96,14 +106,9 @@ int run(const OptimizeOptions& o) {
             << (relaxed_names.empty() ? ", every constraint" : ", relaxed: " + relaxed_names)
             << (staged.constraints.speed ? ", speed " + std::to_string(target) + " m/s" : std::string()) << "): "
             << stage_nlp.problem().num_constraints() << " constraints\n";
-      gaitopt::OptimiseOptions stage_options = options;
-      stage_options.solver = "lm";
-      stage_options.derivative_test = false;
-      stage_options.max_time = remaining();
-      const std::unique_ptr<opt::Solver> lm = solvers::make_solver("lm");
       gaitopt::OptimisationDescription judged = staged;
       judged.speed = target;
-      gaitopt::OptimiseResult r = gaitopt::optimise(stage_nlp, *lm, stage_options, gaitopt::default_criteria(judged));
+      gaitopt::OptimiseResult r = solve_with_lm(stage_nlp, remaining(), gaitopt::default_criteria(judged), false);
       const opt::Solution& reached = !r.solve.best_point.empty() ? r.solve.best_point : r.solve.final_point;
       if (!o.quiet) {
         log << "feasibility stage " << k + 1 << ": " << opt::to_string(r.solve.status) << " (" << r.solve.solver_status
@@ -114,9 +119,6 @@ int run(const OptimizeOptions& o) {
         log << "\n";
       }
       return r;
-    };
-    const auto speed_of = [](const gaitopt::OptimiseResult& r) {
-      return r.acceptance.metrics.simulated ? r.acceptance.metrics.speed : std::nan("");
     };
     // Speed continuation from the last feasible gait: the target moves towards the goal by at
     // most speed_step; a target that stalls is retried at half the distance, down to an eighth.
@@ -141,7 +143,7 @@ int run(const OptimizeOptions& o) {
     // the main solve reports what remains.
     const gaitopt::OptimiseResult r = solve_stage(speed, start);
     start = r.best;
-    start_speed = speed_of(r);
+    start_speed = r.acceptance.metrics.simulated ? r.acceptance.metrics.speed : std::nan("");
   }
   options.max_time = remaining();
   // The polish gets a share of the time limit: min(120 s, 20 %) of what is left.
@@ -166,13 +168,8 @@ int run(const OptimizeOptions& o) {
   std::optional<double> polished_violation;  // of the point written, when the polish replaced it
   if (polish && !s.succeeded() && !interrupt_flag()) {
     const gaitopt::GaitNlp polish_nlp(problem.closed_loop, problem.description, speed, result.best);
-    gaitopt::OptimiseOptions polish_options = options;
-    polish_options.solver = "lm";
-    polish_options.derivative_test = false;
-    polish_options.max_time = polish_reserve;
-    const std::unique_ptr<opt::Solver> lm = solvers::make_solver("lm");
     if (!o.quiet) log << "polish (lm, every constraint) from the best point of " << solver->name() << "\n";
-    const gaitopt::OptimiseResult polished = gaitopt::optimise(polish_nlp, *lm, polish_options, criteria);
+    const gaitopt::OptimiseResult polished = solve_with_lm(polish_nlp, polish_reserve, criteria, true);
     if (!o.quiet)
       log << "polish: " << opt::to_string(polished.solve.status) << " (" << polished.solve.solver_status << ")\n";
     if (polished.solve.succeeded()) {

@@ -14,13 +14,11 @@
 namespace gait::gaitopt {
 
 namespace {
+
 // The acceptance check and the periodic refinement simulate at tolerances this much tighter than
 // the optimisation's: the 1e-6 periodicity asked for sits just above the noise of one MABEL step at
 // rel_tol 1e-8 (Newton stalls at 2e-6 there).
 constexpr double kPeriodicityToleranceFactor = 1e-2;
-}  // namespace
-
-namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
@@ -346,7 +344,8 @@ OptimiseResult optimise(const GaitNlp& nlp, opt::Solver& solver, const OptimiseO
   const Eigen::VectorXd w = best.empty() ? nlp.problem().initial_point() : best.x();
   result.best = nlp.decode(w);
   result.best_cost = best.empty() ? nlp.cost(w) : best.objective() / nlp.cost_weight();
-  if (!best.empty() && best.max_violation() <= 1e-3) result.refinement = refine_periodic_start(nlp, result.best);
+  if (options.refine_periodic_start && !best.empty() && best.max_violation() <= 1e-3)
+    result.refinement = refine_periodic_start(nlp, result.best);
   result.acceptance = check_gait(nlp, result.best, criteria);
   return result;
 }

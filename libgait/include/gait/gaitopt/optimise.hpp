@@ -104,6 +104,9 @@ struct OptimiseOptions {
   std::optional<int> max_iterations;
   std::optional<opt::DerivativeMode> derivatives;
   bool derivative_test = false;          ///< Ipopt's checker at the initial point
+  /// Run refine_periodic_start on a near-feasible best point before the acceptance check. Off for
+  /// intermediate solves (feasibility stages) whose point only seeds the next solve.
+  bool refine_periodic_start = true;
   opt::ProgressCallback progress;
   std::atomic<bool>* stop_request = nullptr;
 };
