@@ -17,6 +17,7 @@
 #include "interrupt.hpp"
 #include "optimise_options.hpp"
 #include "gait/errors.hpp"
+#include "gait/gaitopt/design.hpp"
 #include "gait/gaitopt/gait_nlp.hpp"
 #include "gait/gaitopt/initial_guess.hpp"
 #include "gait/gaitopt/optimise.hpp"
@@ -46,8 +47,8 @@ int run(const OptimizeOptions& o) {
   if (!(speed > 0.0)) throw ConfigError("--speed must be > 0 m/s");
   gaitopt::OptimiseOptions options = optimise_options(o.solver, o.max_time, o.max_iterations, o.derivatives);
   options.derivative_test = o.derivative_test;
-  const std::string solver_name = o.solver.value_or(problem.description.solver.name);
-  std::unique_ptr<opt::Solver> solver = solvers::make_solver(solver_name);
+  // An unknown solver name is a usage error before any work starts.
+  (void)solvers::make_solver(o.solver.value_or(problem.description.solver.name));
 
   std::ostream& log = o.json ? std::cerr : std::cout;
   gaitopt::GaitPoint start;
@@ -69,117 +70,15 @@ int run(const OptimizeOptions& o) {
       log << line << std::flush;
     };
 
-  // Feasibility stages ([optimisation.solver] feasibility_stages): Levenberg–Marquardt solves, each
-  // from the previous one's best point, the time limit shared with the main solve.
-  const auto started = std::chrono::steady_clock::now();
-  const double file_limit = problem.description.solver.max_time;
-  const std::optional<double> limit =
-      o.max_time ? o.max_time : (std::isfinite(file_limit) ? std::optional<double>(file_limit) : std::nullopt);
-  const auto remaining = [&]() -> std::optional<double> {
-    if (!limit) return std::nullopt;
-    const double used = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-    return std::max(*limit - used, 1e-3);
-  };
-  // One Levenberg–Marquardt solve (a feasibility stage or the polish) with the command's options.
-  const auto solve_with_lm = [&](const gaitopt::GaitNlp& lm_nlp, std::optional<double> max_time,
-                                 const gaitopt::AcceptanceCriteria& lm_criteria, bool refine) {
-    gaitopt::OptimiseOptions lm_options = options;
-    lm_options.solver = "lm";
-    lm_options.derivative_test = false;
-    lm_options.max_time = max_time;
-    lm_options.refine_periodic_start = refine;
-    const std::unique_ptr<opt::Solver> lm = solvers::make_solver("lm");
-    return gaitopt::optimise(lm_nlp, *lm, lm_options, lm_criteria);
-  };
-  const auto& stages = problem.description.solver.feasibility_stages;
-  const double speed_step = problem.description.solver.feasibility_speed_step;
-  double start_speed = std::nan("");  // of the latest stage's gait, when it simulated
-  for (size_t k = 0; k < stages.size(); ++k) {
-    gaitopt::OptimisationDescription staged = problem.description;
-    staged.constraints = gaitopt::relaxed(staged.constraints, stages[k]);
-    std::string relaxed_names;
-    for (const auto& g : stages[k]) relaxed_names += (relaxed_names.empty() ? "" : ", ") + g;
-    const auto solve_stage = [&](double target, const gaitopt::GaitPoint& from) {
-      const gaitopt::GaitNlp stage_nlp(problem.closed_loop, staged, target, from);
-      if (!o.quiet)
-        log << "feasibility stage " << k + 1 << " of " << stages.size() << " (lm"
-            << (relaxed_names.empty() ? ", every constraint" : ", relaxed: " + relaxed_names)
-            << (staged.constraints.speed ? ", speed " + std::to_string(target) + " m/s" : std::string()) << "): "
-            << stage_nlp.problem().num_constraints() << " constraints\n";
-      gaitopt::OptimisationDescription judged = staged;
-      judged.speed = target;
-      gaitopt::OptimiseResult r = solve_with_lm(stage_nlp, remaining(), gaitopt::default_criteria(judged), false);
-      const opt::Solution& reached = !r.solve.best_point.empty() ? r.solve.best_point : r.solve.final_point;
-      if (!o.quiet) {
-        log << "feasibility stage " << k + 1 << ": " << opt::to_string(r.solve.status) << " (" << r.solve.solver_status
-            << "), " << r.solve.iterations << " iterations";
-        if (!reached.empty() && reached.max_violation() > 0.0)
-          log << ", largest violation " << reached.max_violation() << " in '" << reached.most_violated_set() << "'";
-        if (r.acceptance.metrics.simulated) log << ", speed " << r.acceptance.metrics.speed << " m/s";
-        log << "\n";
-      }
-      return r;
-    };
-    // Speed continuation from the last feasible gait: the target moves towards the goal by at
-    // most speed_step; a target that stalls is retried at half the distance, down to an eighth.
-    if (staged.constraints.speed && std::isfinite(start_speed) && std::abs(start_speed - speed) > speed_step) {
-      gaitopt::GaitPoint feasible = start;
-      double feasible_speed = start_speed, step = speed_step;
-      while (std::abs(speed - feasible_speed) > speed_step && step >= speed_step / 8 && !interrupt_flag() &&
-             remaining().value_or(1e9) > 1.0) {
-        const double target = feasible_speed + std::copysign(step, speed - feasible_speed);
-        const gaitopt::OptimiseResult r = solve_stage(target, feasible);
-        if (r.solve.succeeded()) {
-          feasible = r.best;
-          feasible_speed = target;
-          step = std::min(1.5 * step, speed_step);
-        } else {
-          step /= 2;
-        }
-      }
-      start = feasible;
-    }
-    // The goal speed (or no speed constraint). A stage that fails still hands on its best point;
-    // the main solve reports what remains.
-    const gaitopt::OptimiseResult r = solve_stage(speed, start);
-    start = r.best;
-    start_speed = r.acceptance.metrics.simulated ? r.acceptance.metrics.speed : std::nan("");
-  }
-  options.max_time = remaining();
-  // The polish gets a share of the time limit: min(120 s, 20 %) of what is left.
-  const bool polish = problem.description.solver.polish && solver->name() != "lm";
-  std::optional<double> polish_reserve;
-  if (polish && options.max_time) {
-    polish_reserve = std::min(120.0, 0.2 * *options.max_time);
-    options.max_time = *options.max_time - *polish_reserve;
-  }
-
-  const gaitopt::GaitNlp nlp(problem.closed_loop, problem.description, speed, start);
-  if (!o.quiet)
-    log << "NLP: " << nlp.problem().num_variables() << " variables, " << nlp.problem().num_constraints()
-        << " constraints, " << nlp.phases().size() << " phases; solver " << solver->name() << ", target speed "
-        << speed << " m/s\n";
-  const gaitopt::AcceptanceCriteria criteria = gaitopt::default_criteria(problem.description);
-  gaitopt::OptimiseResult result = gaitopt::optimise(nlp, *solver, options, criteria);
+  gaitopt::DesignOptions design_options;
+  design_options.solve = options;
+  if (!o.quiet) design_options.log = [&log](const std::string& line) { log << line << "\n" << std::flush; };
+  const gaitopt::SolverFactory factory = [](const std::string& name) { return solvers::make_solver(name); };
+  gaitopt::DesignResult design = gaitopt::design_gait(problem, speed, std::move(start), design_options, factory);
+  const gaitopt::GaitNlp& nlp = *design.nlp;
+  const gaitopt::OptimiseResult& result = design.result;
   const opt::SolveResult& s = result.solve;
-  // Polish ([optimisation.solver] polish): when the main solver did not converge, an lm solve
-  // with every constraint from its best point. A feasible polished point replaces the best point
-  // in the output; the cost is not minimised further, so the exit code still says "not converged".
-  std::optional<double> polished_violation;  // of the point written, when the polish replaced it
-  if (polish && !s.succeeded() && !interrupt_flag()) {
-    const gaitopt::GaitNlp polish_nlp(problem.closed_loop, problem.description, speed, result.best);
-    if (!o.quiet) log << "polish (lm, every constraint) from the best point of " << solver->name() << "\n";
-    const gaitopt::OptimiseResult polished = solve_with_lm(polish_nlp, polish_reserve, criteria, true);
-    if (!o.quiet)
-      log << "polish: " << opt::to_string(polished.solve.status) << " (" << polished.solve.solver_status << ")\n";
-    if (polished.solve.succeeded()) {
-      result.best = polished.best;
-      result.best_cost = polished.best_cost;
-      result.acceptance = polished.acceptance;
-      result.refinement = polished.refinement;
-      polished_violation = polished.solve.final_point.max_violation();
-    }
-  }
+  const std::optional<double>& polished_violation = design.polished_violation;
 
   const io::GaitTable table = gaitopt::make_gait_table(problem, nlp, result.best, result.acceptance, &s);
   io::write_gait_table(table, o.output);

@@ -28,6 +28,7 @@
 #include "gait/errors.hpp"
 #include "gait/gaitopt/gait_nlp.hpp"
 #include "gait/gaitopt/initial_guess.hpp"
+#include "gait/gaitopt/design.hpp"
 #include "gait/gaitopt/optimise.hpp"
 #include "gait/io/gait_library.hpp"
 #include "gait/solvers/factory.hpp"
@@ -166,12 +167,14 @@ SpeedOutcome solve_speed(const gaitopt::OptimisationProblem& problem, double spe
   SpeedOutcome outcome;
   outcome.failure.speed = speed;
   try {
-    const gaitopt::GaitPoint start = warm ? *warm : gaitopt::initial_gait(problem, speed);
-    const gaitopt::GaitNlp nlp(problem.closed_loop, problem.description, speed, start);
-    std::unique_ptr<opt::Solver> solver = solvers::make_solver(o.solver.value_or(problem.description.solver.name));
-    const gaitopt::OptimiseResult result =
-        gaitopt::optimise(nlp, *solver, optimise_options(o.solver, o.max_time, o.max_iterations, o.derivatives),
-                          gaitopt::default_criteria(problem.description));
+    gaitopt::GaitPoint start = warm ? *warm : gaitopt::initial_gait(problem, speed);
+    gaitopt::DesignOptions design_options;
+    design_options.solve = optimise_options(o.solver, o.max_time, o.max_iterations, o.derivatives);
+    const gaitopt::SolverFactory factory = [](const std::string& name) { return solvers::make_solver(name); };
+    const gaitopt::DesignResult design =
+        gaitopt::design_gait(problem, speed, std::move(start), design_options, factory);
+    const gaitopt::GaitNlp& nlp = *design.nlp;
+    const gaitopt::OptimiseResult& result = design.result;
     const opt::SolveResult& s = result.solve;
     outcome.converged = s.succeeded();
     outcome.accepted = outcome.converged && result.acceptance.passed;

@@ -14,6 +14,7 @@
 #include <limits>
 #include <memory>
 #include <mutex>
+#include <set>
 #include <stdexcept>
 #include <thread>
 
@@ -39,16 +40,19 @@ struct Hs71Options {
   bool wrong_sphere_jacobian = false;
   int throw_at_evaluation = -1;  // objective evaluation (0-based) that throws
   bool nan_objective = false;    // the objective is NaN everywhere
+  std::set<int> nan_at_evaluations;  // objective evaluations (0-based) that return NaN
   Eigen::Vector4d scaling = Eigen::Vector4d::Ones();
 };
 
 class Hs71Cost : public CostTerm {
  public:
-  Hs71Cost(int throw_at, bool nan) : CostTerm("hs71"), throw_at_(throw_at), nan_(nan) {}
+  Hs71Cost(int throw_at, bool nan, std::set<int> nan_at)
+      : CostTerm("hs71"), throw_at_(throw_at), nan_(nan), nan_at_(std::move(nan_at)) {}
   std::vector<std::string> dependencies() const override { return {"x"}; }
   double evaluate(const VariableValues& v) const override {
-    if (evaluations_++ == throw_at_) throw std::runtime_error("simulated model failure in hs71");
-    if (nan_) return std::numeric_limits<double>::quiet_NaN();
+    const int evaluation = evaluations_++;
+    if (evaluation == throw_at_) throw std::runtime_error("simulated model failure in hs71");
+    if (nan_ || nan_at_.count(evaluation) > 0) return std::numeric_limits<double>::quiet_NaN();
     const auto x = v("x");
     return x[0] * x[3] * (x[0] + x[1] + x[2]) + x[2];
   }
@@ -60,6 +64,7 @@ class Hs71Cost : public CostTerm {
  private:
   int throw_at_;
   bool nan_;
+  std::set<int> nan_at_;
   mutable int evaluations_ = 0;  // test-only failure injection
 };
 
@@ -95,7 +100,8 @@ Problem hs71(const Hs71Options& options = {}) {
                                        Eigen::Vector4d::Constant(5.0), options.scaling));
   problem.add_constraint_set(std::make_shared<Hs71Product>());
   problem.add_constraint_set(std::make_shared<Hs71Sphere>(options.sphere_radius_squared, options.wrong_sphere_jacobian));
-  problem.add_cost_term(std::make_shared<Hs71Cost>(options.throw_at_evaluation, options.nan_objective));
+  problem.add_cost_term(
+      std::make_shared<Hs71Cost>(options.throw_at_evaluation, options.nan_objective, options.nan_at_evaluations));
   return problem;
 }
 
@@ -236,7 +242,9 @@ void expect_rosenbrock_optimum(const std::string& solver, bool with_disc) {
   ASSERT_TRUE(result.succeeded()) << result.solver_status;
   EXPECT_LT(result.objective(), 1e-9);
   EXPECT_LT((result.final_point.variables("x") - Eigen::Vector2d(1, 1)).norm(), 1e-4);
-  if (with_disc) EXPECT_LT(result.max_violation(), 1e-6);
+  if (with_disc) {
+    EXPECT_LT(result.max_violation(), 1e-6);
+  }
 }
 
 TEST_P(GradientSolvers, SolvesRosenbrock) { expect_rosenbrock_optimum(GetParam(), false); }
@@ -290,6 +298,18 @@ TEST_P(GradientSolvers, NanEverywhereIsAnEvaluationErrorWithoutException) {
   EXPECT_FALSE(result.evaluation_exception);
   EXPECT_EQ(gait::opt::exit_code(result), gait::ExitCode::failure);
   EXPECT_TRUE(result.best_point.empty());  // no point with a finite objective
+}
+
+// A trial gait that falls evaluates to NaN; a line search steps back from it instead of failing.
+TEST_P(GradientSolvers, NanTrialPointsAreSteppedBackFrom) {
+  Hs71Options options;
+  options.nan_at_evaluations = {1, 2};  // the first two trial points after the start
+  const SolveResult result = solve_with(GetParam(), hs71(options));
+  ASSERT_TRUE(result.succeeded()) << result.solver_status << ": " << result.message;
+  const Eigen::Vector4d x = result.final_point.variables("x");
+  EXPECT_LT((x - hs71_solution).cwiseAbs().maxCoeff(), 1e-4) << x.transpose();
+  EXPECT_NEAR(result.objective(), hs71_optimum, 1e-5);
+  EXPECT_LE(hs71_violation(x), 1e-6);
 }
 
 TEST_P(GradientSolvers, ProgressCallbackThatThrowsEndsTheSolveCleanly) {

@@ -34,15 +34,23 @@ struct VectorConstraint {
   std::vector<std::vector<std::pair<std::size_t, double>>> uses_of_g_row;  // g row -> (k, sign)
 };
 
+// Trial points in a row that SLSQP may step back from before the solve is called failed.
+constexpr int kMaxRejectedTrialPoints = 20;
+
 struct Context {
   opt::SolveSession& session;
   nlopt::opt& optimizer;
   VectorConstraint equalities, inequalities;
   std::vector<double> g, jacobian;
   int objective_evaluations = 0;
+  // SLSQP's line search halves its step when the objective is not finite (NLopt >= 2.4), which
+  // is how a trial gait that falls or never reaches its guard is stepped back from.
+  bool steps_back_from_infinite_objective = false;
+  int rejected_in_a_row = 0;
+  int rejected_total = 0;
 };
 
-// NLopt algorithms cannot step around a NaN; failing cleanly beats a meaningless result.
+// COBYLA cannot step around a NaN; failing cleanly beats a meaningless result.
 void stop_on_failure(Context& context, const char* what) {
   if (!context.session.should_stop())
     context.session.record_failure(std::string(what) + " evaluated to NaN or infinity");
@@ -53,9 +61,18 @@ double objective(unsigned n, const double* z, double* gradient, void* data) {
   auto& context = *static_cast<Context*>(data);
   double f = not_a_number;
   if (!context.session.objective(z, f)) {
+    // The starting point has to evaluate: SLSQP's first quadratic model is built there.
+    if (context.steps_back_from_infinite_objective && context.objective_evaluations > 0 &&
+        context.rejected_in_a_row < kMaxRejectedTrialPoints && !context.session.should_stop()) {
+      ++context.rejected_in_a_row;
+      ++context.rejected_total;
+      if (gradient != nullptr) std::fill(gradient, gradient + n, 0.0);
+      return std::numeric_limits<double>::infinity();
+    }
     stop_on_failure(context, "the objective");
     return not_a_number;
   }
+  context.rejected_in_a_row = 0;
   if (gradient != nullptr && !context.session.gradient(z, gradient)) {
     std::fill(gradient, gradient + n, not_a_number);
     stop_on_failure(context, "the objective gradient");
@@ -187,6 +204,7 @@ opt::SolveResult NloptSolver::solve(const opt::Problem& problem, const opt::Solv
   Context context{session, optimizer, {}, {}, std::vector<double>(static_cast<std::size_t>(problem.num_constraints())),
                   std::vector<double>(static_cast<std::size_t>(problem.jacobian_nonzeros())), 0};
   split_constraints(session, context);
+  context.steps_back_from_infinite_objective = algorithm_ == NloptAlgorithm::slsqp;
 
   const auto& z_lower = session.z_lower();
   const auto& z_upper = session.z_upper();
@@ -240,6 +258,11 @@ opt::SolveResult NloptSolver::solve(const opt::Problem& problem, const opt::Solv
   opt::SolveResult result = session.finish(map_result(code, session.stop_reason(), feasible), name(),
                                            result_name(code), context.objective_evaluations, z.data());
   if (result.message.empty() && !detail.empty()) result.message = detail;
+  if (context.rejected_total > 0) {
+    if (!result.message.empty()) result.message += "; ";
+    result.message += "stepped back from " + std::to_string(context.rejected_total) +
+                      " trial point(s) whose objective did not evaluate";
+  }
   return result;
 }
 
