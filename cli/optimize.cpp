@@ -108,6 +108,12 @@ int run(const OptimizeOptions& o) {
     j["max_violation"] = best.empty() ? nullptr : nlohmann::json(best.max_violation());
     j["most_violated_set"] = best.empty() ? "" : best.most_violated_set();
     j["polished_violation"] = polished_violation ? nlohmann::json(*polished_violation) : nullptr;
+    if (design.main_solve)
+      j["main_solve"] = {{"solver", design.main_solve->solver},
+                         {"status", std::string(opt::to_string(design.main_solve->status))},
+                         {"solver_status", design.main_solve->solver_status},
+                         {"iterations", design.main_solve->iterations},
+                         {"wall_time", design.main_solve->wall_time}};
     j["converged"] = converged;
     j["accepted"] = accepted;
     nlohmann::json checks = nlohmann::json::array();
@@ -122,14 +128,18 @@ int run(const OptimizeOptions& o) {
     j["output"] = o.output;
     std::cout << j.dump(2) << "\n";
   } else {
+    if (design.main_solve)
+      log << "main solve (" << design.main_solve->solver << "): " << opt::to_string(design.main_solve->status) << " ("
+          << design.main_solve->solver_status << "), " << design.main_solve->iterations << " iterations, "
+          << design.main_solve->wall_time << " s; then " << s.solver << "\n";
     log << "status: " << opt::to_string(s.status) << " (" << s.solver_status << ")"
-        << (s.message.empty() ? "" : ": " + s.message) << "\n";
+        << (s.message.empty() || s.message == s.solver_status ? "" : ": " + s.message) << "\n";
     log << "iterations " << s.iterations << ", model points " << s.evaluations.points << ", wall time " << s.wall_time
         << " s\n";
     if (!best.empty())
       log << "best point: cost " << result.best_cost << ", largest violation " << best.max_violation()
           << (best.most_violated_set().empty() ? "" : " in '" + best.most_violated_set() + "'") << "\n";
-    if (polished_violation)
+    if (polished_violation && !design.main_solve)
       log << "polished to a feasible point: largest violation " << *polished_violation
           << " (the point written; its cost is not minimised)\n";
     const gaitopt::PeriodicRefinement& refined = result.refinement;
@@ -154,8 +164,8 @@ void register_optimize(CLI::App& app, Commands& commands) {
   sub->add_option("problem", options->problem, "Problem file (TOML) with an [optimisation] section")->required();
   sub->add_option("-o,--output", options->output, "Gait table to write (HDF5), also when the solve fails")->required();
   sub->add_option("--speed", options->speed, "Target average speed in m/s (overrides optimisation.speed)");
-  sub->add_option("--solver", options->solver, "ipopt, nlopt-slsqp, nlopt-cobyla, or lm (feasibility only) (overrides optimisation.solver.name)")
-      ->check(CLI::IsMember({"ipopt", "nlopt-slsqp", "nlopt-cobyla", "lm"}));
+  sub->add_option("--solver", options->solver, "ipopt, nlopt-slsqp, nlopt-cobyla, fpsqp (feasible-path SQP), or lm (feasibility only) (overrides optimisation.solver.name)")
+      ->check(CLI::IsMember(solvers::solver_names()));
   sub->add_option("--init", options->init, "Start from an earlier gait table written by gait optimize");
   sub->add_option("--max-time", options->max_time, "Wall-time limit in s; the best point is written when it is hit");
   sub->add_option("--max-iterations", options->max_iterations, "Iteration limit (NLopt: evaluations)");

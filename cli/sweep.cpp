@@ -406,8 +406,8 @@ void register_sweep(CLI::App& app, Commands& commands) {
   sub->add_option("--shard", options->shard,
                   "I/N: solve only the I-th (1-based) of N contiguous blocks of the grid, e.g. a Slurm array task");
   sub->add_option("-j,--jobs", options->jobs, "Worker processes (default 1); each solves a contiguous block");
-  sub->add_option("--solver", options->solver, "ipopt, nlopt-slsqp, nlopt-cobyla, or lm (feasibility only) (overrides optimisation.solver.name)")
-      ->check(CLI::IsMember({"ipopt", "nlopt-slsqp", "nlopt-cobyla", "lm"}));
+  sub->add_option("--solver", options->solver, "ipopt, nlopt-slsqp, nlopt-cobyla, fpsqp (feasible-path SQP), or lm (feasibility only) (overrides optimisation.solver.name)")
+      ->check(CLI::IsMember(solvers::solver_names()));
   sub->add_option("--max-time", options->max_time, "Wall-time limit per speed in s");
   sub->add_option("--max-iterations", options->max_iterations, "Iteration limit per speed (NLopt: evaluations)");
   sub->add_option("--derivatives", options->derivatives, "exact (default), forward or central finite differences")

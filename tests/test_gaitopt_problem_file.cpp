@@ -9,6 +9,7 @@
 
 #include "gait/errors.hpp"
 #include "gait/gaitopt/description.hpp"
+#include "gait/gaitopt/optimise.hpp"
 #include "gait/gaitopt/initial_guess.hpp"
 #include "paths.hpp"
 
@@ -79,7 +80,9 @@ max_iterations = 77
 max_time = 12.5
 derivatives = "central_difference"
 options = { xtol_rel = 1e-6 }
+options_by_solver = { ipopt = { tol_test = 3 }, fpsqp = { activity = 1e-7 } }
 feasibility_stages = [["speed", "clearance"], []]
+finish_with = "fpsqp"
 
 [optimisation.simulation]
 rel_tol = 1e-7
@@ -121,6 +124,17 @@ settle_steps = 3
   ASSERT_EQ(d.solver.feasibility_stages.size(), 2u);
   EXPECT_EQ(d.solver.feasibility_stages[0], (std::vector<std::string>{"speed", "clearance"}));
   EXPECT_TRUE(d.solver.feasibility_stages[1].empty());
+  EXPECT_EQ(d.solver.finish_with, "fpsqp");
+  ASSERT_EQ(d.solver.options_by_solver.size(), 2u);
+  EXPECT_EQ(std::get<int>(d.solver.options_by_solver.at("ipopt").at("tol_test")), 3);
+  EXPECT_DOUBLE_EQ(std::get<double>(d.solver.options_by_solver.at("fpsqp").at("activity")), 1e-7);
+  // Each solver gets its own options: the file's `options` for `name`, the table for the others.
+  gait::gaitopt::OptimiseOptions as_fpsqp;
+  as_fpsqp.solver = "fpsqp";
+  EXPECT_EQ(gait::gaitopt::solver_options(d, as_fpsqp).solver_specific.count("activity"), 1u);
+  EXPECT_EQ(gait::gaitopt::solver_options(d, {}).solver_specific.count("xtol_rel"), 1u);
+  as_fpsqp.solver = "lm";
+  EXPECT_TRUE(gait::gaitopt::solver_options(d, as_fpsqp).solver_specific.empty());
   EXPECT_DOUBLE_EQ(d.simulation.rel_tol, 1e-7);
   EXPECT_EQ(d.initial_guess.method, gait::gaitopt::GuessMethod::walking);
   EXPECT_EQ(d.initial_guess.settle_steps, 3);
@@ -187,6 +201,14 @@ INSTANTIATE_TEST_SUITE_P(
                 "optimisation\\.solver\\.name", "unknown solver 'snopt'"},
         BadCase{"stage_group", "[optimisation]\nspeed = 1.0\n[optimisation.solver]\nfeasibility_stages = [[\"gravity\"]]\n",
                 "optimisation\\.solver\\.feasibility_stages", "unknown constraint group 'gravity'"},
+        BadCase{"finish_with_lm", "[optimisation]\nspeed = 1.0\n[optimisation.solver]\nfinish_with = \"lm\"\n",
+                "optimisation\\.solver\\.finish_with", "a solver that minimises the cost"},
+        BadCase{"options_unknown_solver",
+                "[optimisation]\nspeed = 1.0\n[optimisation.solver]\noptions_by_solver = { snopt = { a = 1 } }\n",
+                "optimisation\\.solver\\.options_by_solver", "unknown solver 'snopt'"},
+        BadCase{"options_of_main_solver",
+                "[optimisation]\nspeed = 1.0\n[optimisation.solver]\noptions_by_solver = { ipopt = { tol = 1e-3 } }\n",
+                "optimisation\\.solver\\.options_by_solver", "its options go in 'options'"},
         BadCase{"stage_shape", "[optimisation]\nspeed = 1.0\n[optimisation.solver]\nfeasibility_stages = [\"speed\"]\n",
                 "optimisation\\.solver\\.feasibility_stages", "expected an array of stages"},
         BadCase{"guess_missing",

@@ -198,7 +198,7 @@ SolveResult solve_with(const std::string& solver, const Problem& problem, const 
 }
 
 class GradientSolvers : public ::testing::TestWithParam<std::string> {};
-INSTANTIATE_TEST_SUITE_P(Opt, GradientSolvers, ::testing::Values("ipopt", "nlopt-slsqp"));
+INSTANTIATE_TEST_SUITE_P(Opt, GradientSolvers, ::testing::Values("ipopt", "nlopt-slsqp", "fpsqp"));
 
 TEST_P(GradientSolvers, SolvesHs71) {
   const SolveResult result = solve_with(GetParam(), hs71());
@@ -539,6 +539,44 @@ TEST(LevenbergMarquardt, EvaluationFailuresAndLimitsAreReported) {
   options.solver_specific.clear();
   options.derivative_test = true;
   EXPECT_THROW(solve_with("lm", hs71(), options), gait::ConfigError);
+}
+
+// ---- Feasible-path SQP ----------------------------------------------------------------------
+
+// Its defining property: once the start is restored, every iterate meets the constraints.
+TEST(FeasiblePathSqp, EveryIterateIsFeasibleAndTheOptimumIsReached) {
+  for (const bool circle : {false, true}) {
+    std::vector<double> violations;
+    SolverOptions options = quiet();
+    options.progress = [&](const gait::opt::IterationProgress& p) { violations.push_back(p.constraint_violation); };
+    const SolveResult result = solve_with("fpsqp", circle ? hs7() : hs71(), options);
+    ASSERT_EQ(result.status, SolveStatus::converged) << result.solver_status;
+    ASSERT_GE(violations.size(), 3u);
+    for (size_t k = 0; k < violations.size(); ++k) EXPECT_LE(violations[k], options.constraint_tolerance) << "iteration " << k;
+    if (circle) {
+      EXPECT_NEAR(result.objective(), -std::sqrt(3.0), 1e-6);  // the circle holds to constraint_tolerance (1e-6)
+    } else {
+      EXPECT_NEAR(result.objective(), hs71_optimum, 1e-6);
+      EXPECT_LE(hs71_violation(result.final_point.variables("x")), options.constraint_tolerance);
+    }
+  }
+}
+
+TEST(FeasiblePathSqp, InfeasibleStartsAndBadOptionsAreReported) {
+  Hs71Options hs;
+  hs.sphere_radius_squared = 120.0;  // outside the box: no feasible point
+  const SolveResult result = solve_with("fpsqp", hs71(hs));
+  EXPECT_EQ(result.status, SolveStatus::infeasible) << result.solver_status;
+  EXPECT_NE(result.solver_status.find("cannot be made feasible"), std::string::npos) << result.solver_status;
+  SolverOptions options = quiet();
+  options.solver_specific = {{"trust_radius", 1.0}};
+  EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"initial_trust_radius", 10.0}};  // above max_trust_radius
+  EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"max_restoration_iterations", 2.5}};
+  EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"initial_damping", 1e-3}, {"activity", 1e-7}};  // lm and own options together
+  EXPECT_EQ(solve_with("fpsqp", hs71(), options).status, SolveStatus::converged);
 }
 
 }  // namespace

@@ -213,12 +213,40 @@ opt::DerivativeMode derivative_mode(TableReader& t, const char* key) {
   t.fail(key, "expected \"exact\", \"forward_difference\" or \"central_difference\", got \"" + mode + "\"");
 }
 
+// The solvers of gait::solvers::solver_names(); libgait does not link the adapters.
+const std::vector<std::string>& solver_names() {
+  static const std::vector<std::string> names = {"ipopt", "nlopt-slsqp", "nlopt-cobyla", "fpsqp", "lm"};
+  return names;
+}
+bool is_solver_name(const std::string& name) {
+  return std::find(solver_names().begin(), solver_names().end(), name) != solver_names().end();
+}
+
+std::map<std::string, opt::OptionValue> solver_option_table(TableReader& t, const std::string& key,
+                                                            const toml::node& node) {
+  const toml::table* table = node.as_table();
+  if (!table) t.fail(key, "expected a table { name = value, ... } of solver options");
+  std::map<std::string, opt::OptionValue> options;
+  for (auto&& [option, value] : *table) {
+    const std::string name(option.str());
+    if (value.is_integer())
+      options[name] = static_cast<int>(*value.value<int64_t>());
+    else if (value.is_floating_point())
+      options[name] = *value.value<double>();
+    else if (value.is_string())
+      options[name] = *value.value<std::string>();
+    else
+      t.fail(key, "'" + name + "': expected an integer, a number or a string");
+  }
+  return options;
+}
+
 void read_solver(TableReader& t, SolverSettings& s) {
   hzd::check_keys(t, {"name", "tolerance", "constraint_tolerance", "max_iterations", "max_time", "derivatives",
-                      "print_level", "options", "feasibility_stages", "feasibility_speed_step", "polish"});
+                      "print_level", "options", "options_by_solver", "feasibility_stages", "feasibility_speed_step",
+                      "polish", "finish_with"});
   s.name = t.optional_string("name").value_or("ipopt");
-  if (s.name != "ipopt" && s.name != "nlopt-slsqp" && s.name != "nlopt-cobyla" && s.name != "lm")
-    t.fail("name", "unknown solver '" + s.name + "' (ipopt, nlopt-slsqp, nlopt-cobyla, lm)");
+  if (!is_solver_name(s.name)) t.fail("name", "unknown solver '" + s.name + "' (" + join(solver_names()) + ")");
   s.tolerance = positive(t, "tolerance", 1e-6);
   s.constraint_tolerance = positive(t, "constraint_tolerance", 1e-7);
   s.max_iterations = positive_integer(t, "max_iterations", 500);
@@ -228,19 +256,16 @@ void read_solver(TableReader& t, SolverSettings& s) {
   const double level = t.optional_number("print_level").value_or(0.0);
   if (level != std::floor(level) || level < 0 || level > 12) t.fail("print_level", "must be an integer 0..12");
   s.print_level = static_cast<int>(level);
-  if (const toml::node* node = t.get("options")) {
+  if (const toml::node* node = t.get("options")) s.options = solver_option_table(t, "options", *node);
+  if (const toml::node* node = t.get("options_by_solver")) {
     const toml::table* table = node->as_table();
-    if (!table) t.fail("options", "expected an inline table { name = value, ... } of solver options");
+    if (!table) t.fail("options_by_solver", "expected a table of solver names, each with a table of options");
     for (auto&& [key, value] : *table) {
-      const std::string name(key.str());
-      if (value.is_integer())
-        s.options[name] = static_cast<int>(*value.value<int64_t>());
-      else if (value.is_floating_point())
-        s.options[name] = *value.value<double>();
-      else if (value.is_string())
-        s.options[name] = *value.value<std::string>();
-      else
-        t.fail("options", "'" + name + "': expected an integer, a number or a string");
+      const std::string solver(key.str());
+      if (!is_solver_name(solver))
+        t.fail("options_by_solver", "unknown solver '" + solver + "' (" + join(solver_names()) + ")");
+      if (solver == s.name) t.fail("options_by_solver", "'" + solver + "' is the solver `name`: its options go in 'options'");
+      s.options_by_solver[solver] = solver_option_table(t, "options_by_solver." + solver, value);
     }
   }
   if (const toml::node* node = t.get("feasibility_stages")) {
@@ -265,6 +290,12 @@ void read_solver(TableReader& t, SolverSettings& s) {
   }
   s.feasibility_speed_step = positive(t, "feasibility_speed_step", 0.05);
   s.polish = t.optional_boolean("polish").value_or(false);
+  if (const auto finish = t.optional_string("finish_with")) {
+    if (!is_solver_name(*finish) || *finish == "lm")
+      t.fail("finish_with", "expected a solver that minimises the cost (ipopt, nlopt-slsqp, nlopt-cobyla, fpsqp), got '" +
+                                *finish + "'");
+    s.finish_with = *finish;
+  }
 }
 
 void read_simulation(TableReader& t, SimulationSettings& s) {

@@ -133,11 +133,14 @@ DesignResult design_gait(const OptimisationProblem& problem, double speed, GaitP
   main_options.max_time = designer.budget.remaining();
   // The polish gets a share of the time limit: min(120 s, 20 %) of what is left.
   const bool polish = problem.description.solver.polish && design.solver != "lm";
+  const std::string& finisher = problem.description.solver.finish_with;
   std::optional<double> polish_reserve;
   if (polish && main_options.max_time) {
     polish_reserve = std::min(120.0, 0.2 * *main_options.max_time);
     main_options.max_time = *main_options.max_time - *polish_reserve;
   }
+  // The finishing solve gets half of what the main solve would have.
+  if (!finisher.empty() && main_options.max_time) main_options.max_time = 0.5 * *main_options.max_time;
   design.nlp = std::make_unique<GaitNlp>(problem.closed_loop, problem.description, speed, start);
   std::ostringstream head;
   head << "NLP: " << design.nlp->problem().num_variables() << " variables, " << design.nlp->problem().num_constraints()
@@ -162,6 +165,21 @@ DesignResult design_gait(const OptimisationProblem& problem, double speed, GaitP
       design.result.refinement = polished.refinement;
       design.polished_violation = polished.solve.final_point.max_violation();
     }
+  }
+
+  // The finishing solve, from the best (polished) point, with the rest of the time.
+  if (!finisher.empty() && !design.result.solve.succeeded() && !designer.stopped()) {
+    auto finish_nlp = std::make_unique<GaitNlp>(problem.closed_loop, problem.description, speed, design.result.best);
+    designer.log("finishing solve (" + finisher + ") from the " +
+                 std::string(design.polished_violation ? "polished " : "") + "best point of " + design.solver);
+    const std::unique_ptr<opt::Solver> finishing = make_solver(finisher);
+    OptimiseOptions finish_options = options.solve;
+    finish_options.solver = finisher;
+    finish_options.derivative_test = false;
+    finish_options.max_time = designer.budget.remaining();
+    design.main_solve = design.result.solve;
+    design.result = optimise(*finish_nlp, *finishing, finish_options, criteria);
+    design.nlp = std::move(finish_nlp);
   }
   return design;
 }

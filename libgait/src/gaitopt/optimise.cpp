@@ -330,8 +330,12 @@ opt::SolverOptions solver_options(const OptimisationDescription& description, co
   o.progress = options.progress;
   o.stop_request = options.stop_request;
   const std::string solver = options.solver.value_or(s.name);
-  // Pass-through options belong to the solver named in the file.
-  if (solver == s.name) o.solver_specific = s.options;
+  // Pass-through options belong to the solver they are written for.
+  if (solver == s.name) {
+    o.solver_specific = s.options;
+  } else if (const auto it = s.options_by_solver.find(solver); it != s.options_by_solver.end()) {
+    o.solver_specific = it->second;
+  }
   return o;
 }
 

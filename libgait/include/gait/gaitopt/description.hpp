@@ -109,7 +109,10 @@ struct SolverSettings {
   double max_time = opt::infinity;  ///< s of wall time
   opt::DerivativeMode derivatives = opt::DerivativeMode::exact;
   int print_level = 0;
-  std::map<std::string, opt::OptionValue> options;  ///< passed to the solver by name
+  std::map<std::string, opt::OptionValue> options;  ///< passed to the solver `name`
+  /// Options of the other solvers, by solver name: used when `--solver`, `polish` or
+  /// `finish_with` runs that solver instead.
+  std::map<std::string, std::map<std::string, opt::OptionValue>> options_by_solver;
   /// Feasibility stages run before the solver `name`, in order: each is a Levenberg–Marquardt
   /// solve ("lm", the cost ignored) from the previous stage's point, with the listed constraint
   /// groups (relaxable_constraint_groups()) switched off. Empty: no stages.
@@ -120,6 +123,9 @@ struct SolverSettings {
   /// When the main solver ends without converging, an "lm" solve with every constraint from its
   /// best point; a feasible result replaces the best point written (gait optimize).
   bool polish = false;
+  /// When the main solver (after the polish) has not converged, this solver continues from the
+  /// best (polished) point with half the time left; its outcome is the design's. Empty: none.
+  std::string finish_with;
 };
 
 /// The names `feasibility_stages` may relax: speed, domain_fractions, contact_start_force,

@@ -2,7 +2,8 @@
 /// The whole gait design of a problem file, as `gait optimize` and `gait sweep` run it
 /// (docs/optimisation.md, "Feasibility first"): the feasibility stages of [optimisation.solver]
 /// (Levenberg–Marquardt solves with constraint groups relaxed, with speed continuation), the main
-/// solve, and the polish (an lm solve with every constraint when the main solver did not converge).
+/// solve, the polish (an lm solve with every constraint when the main solver did not converge) and
+/// the finishing solve (`finish_with`, from the polished point).
 #include <functional>
 #include <memory>
 #include <optional>
@@ -28,15 +29,17 @@ struct DesignOptions {
 };
 
 struct DesignResult {
-  /// The main solve. When the polish reached a feasible point, `best`, `best_cost`,
-  /// `acceptance` and `refinement` are the polished point's; `solve` stays the main solver's.
+  /// The design's outcome: the main solve's, or the finishing solve's when `finish_with` ran.
+  /// When the polish reached a feasible point (and no finishing solve ran), `best`, `best_cost`,
+  /// `acceptance` and `refinement` are the polished point's while `solve` stays the main solver's.
   OptimiseResult result;
-  /// The main solve's NLP (its layout is the gait table's).
+  /// The NLP of the solve behind `result` (its layout is the gait table's).
   std::unique_ptr<GaitNlp> nlp;
-  /// Largest violation of the polished point, when the polish replaced the best point.
+  /// Largest violation of the polished point, when the polish reached a feasible point.
   std::optional<double> polished_violation;
-  /// The main solver's name.
+  /// The main solver's name, and its result when a finishing solve followed it.
   std::string solver;
+  std::optional<opt::SolveResult> main_solve;
 };
 
 /// Designs the gait of `problem` at `speed` from `start`. Throws ConfigError for unusable

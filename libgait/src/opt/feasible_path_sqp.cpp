@@ -1,0 +1,345 @@
+#include "gait/opt/feasible_path_sqp.hpp"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "gait/errors.hpp"
+#include "gait/opt/solve_session.hpp"
+#include "restoration.hpp"
+
+namespace gait::opt {
+
+namespace {
+
+struct Settings {
+  double initial_trust_radius = 0.05;
+  double min_trust_radius = 1e-8;
+  double max_trust_radius = 1.0;
+  double activity = 1e-6;
+  double acceptable_tolerance = 1e-3;
+  int max_restoration_iterations = 8;
+  detail::LmSettings lm;
+};
+
+const std::vector<std::string> kOwnKeys = {"initial_trust_radius", "min_trust_radius",     "max_trust_radius",
+                                           "activity",             "acceptable_tolerance", "max_restoration_iterations"};
+
+Settings read_settings(const SolverOptions& options) {
+  Settings s;
+  s.lm = detail::read_lm_settings(options, "fpsqp", kOwnKeys);
+  for (const auto& [key, value] : options.solver_specific) {
+    if (std::find(kOwnKeys.begin(), kOwnKeys.end(), key) == kOwnKeys.end()) continue;
+    double number = 0.0;
+    if (const double* d = std::get_if<double>(&value))
+      number = *d;
+    else if (const int* i = std::get_if<int>(&value))
+      number = *i;
+    else
+      throw ConfigError("fpsqp: solver option '" + key + "' must be a number");
+    if (!(number > 0.0)) throw ConfigError("fpsqp: solver option '" + key + "' must be > 0");
+    if (key == "initial_trust_radius") s.initial_trust_radius = number;
+    if (key == "min_trust_radius") s.min_trust_radius = number;
+    if (key == "max_trust_radius") s.max_trust_radius = number;
+    if (key == "activity") s.activity = number;
+    if (key == "acceptable_tolerance") s.acceptable_tolerance = number;
+    if (key == "max_restoration_iterations") {
+      if (std::get_if<int>(&value) == nullptr) throw ConfigError("fpsqp: 'max_restoration_iterations' takes an integer");
+      s.max_restoration_iterations = static_cast<int>(number);
+    }
+  }
+  if (s.min_trust_radius > s.initial_trust_radius || s.initial_trust_radius > s.max_trust_radius)
+    throw ConfigError("fpsqp: needs min_trust_radius <= initial_trust_radius <= max_trust_radius");
+  return s;
+}
+
+// A row of the working set: constraint row `index` (or variable `index` when `bound`), and which
+// side holds it (+1 upper, −1 lower, 0 equality). The multiplier ν of ∇f + Aᵀν = 0 must be ≥ 0
+// on an upper bound and ≤ 0 on a lower one.
+struct WorkingRow {
+  Eigen::Index index;
+  bool bound;
+  int side;
+};
+
+struct Step {
+  Eigen::VectorXd d;           // the QP step (before the trust region)
+  Eigen::VectorXd multipliers;  // per working row, least squares
+  double stationarity = 0.0;    // ‖∇f + Aᵀν‖∞
+};
+
+// The null-space solution of min ∇f·d + ½dᵀBd s.t. A d = −r, and the least-squares multipliers.
+Step solve_qp(const Eigen::MatrixXd& A, const Eigen::VectorXd& r, const Eigen::VectorXd& gradient,
+              const Eigen::MatrixXd& B) {
+  const Eigen::Index n = gradient.size();
+  Step step;
+  if (A.rows() == 0) {
+    step.d = B.ldlt().solve(-gradient);
+    step.stationarity = gradient.cwiseAbs().maxCoeff();
+    return step;
+  }
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeThinU | Eigen::ComputeFullV);
+  const Eigen::VectorXd& sigma = svd.singularValues();
+  Eigen::Index rank = 0;
+  while (rank < sigma.size() && sigma[rank] > 1e-10 * sigma[0]) ++rank;
+  const Eigen::MatrixXd Ur = svd.matrixU().leftCols(rank);
+  const Eigen::MatrixXd Vr = svd.matrixV().leftCols(rank);
+  const Eigen::MatrixXd Z = svd.matrixV().rightCols(n - rank);
+  const Eigen::VectorXd inverse_sigma = sigma.head(rank).cwiseInverse();
+  step.multipliers = -(Ur * (inverse_sigma.asDiagonal() * (Vr.transpose() * gradient)));
+  step.stationarity = (gradient + A.transpose() * step.multipliers).cwiseAbs().maxCoeff();
+  const Eigen::VectorXd range_step = -(Vr * (inverse_sigma.asDiagonal() * (Ur.transpose() * r)));
+  step.d = range_step;
+  if (Z.cols() > 0) {
+    const Eigen::MatrixXd reduced = Z.transpose() * B * Z;
+    step.d += Z * reduced.ldlt().solve(-(Z.transpose() * (gradient + B * range_step)));
+  }
+  return step;
+}
+
+}  // namespace
+
+SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOptions& options) {
+  if (options.derivative_test) throw ConfigError("fpsqp has no derivative checker (derivative_test is an Ipopt option)");
+  const Settings settings = read_settings(options);
+  SolveSession session(problem, options);
+  const Eigen::Index n = session.num_variables(), m = session.num_constraints();
+  const auto& structure = session.jacobian_structure();
+  const Eigen::VectorXd &lower = session.z_lower(), &upper = session.z_upper();
+  const Eigen::VectorXd &g_lower = session.g_lower(), &g_upper = session.g_upper();
+  const double tol = options.constraint_tolerance;
+
+  Eigen::VectorXd z = session.initial_z();
+  auto finish = [&](SolveStatus status, const std::string& why, int iterations) {
+    SolveResult result = session.finish(status, name(), why, iterations, z.data());
+    if (result.message.empty()) result.message = why;
+    return result;
+  };
+  auto stopped_status = [&] {
+    return session.stop_reason() == SolveSession::StopReason::time_limit ? SolveStatus::max_time
+                                                                          : SolveStatus::user_stop;
+  };
+
+  // A feasible start, within the iteration limit (at most 100 Jacobians).
+  constexpr int kStartRestorationIterations = 100;
+  const detail::Restoration start = detail::restore_feasibility(
+      session, z, settings.lm, tol, std::min(kStartRestorationIterations, options.max_iterations), false);
+  if (start.outcome == detail::RestorationOutcome::evaluation_error)
+    return finish(SolveStatus::evaluation_error, "restoring the starting point: " + start.message, 0);
+  if (start.outcome == detail::RestorationOutcome::stopped) return finish(stopped_status(), start.message, 0);
+  if (start.outcome == detail::RestorationOutcome::iteration_limit && options.max_iterations < kStartRestorationIterations)
+    return finish(SolveStatus::max_iterations, "iteration limit while restoring the starting point", 0);
+  if (start.outcome != detail::RestorationOutcome::feasible)
+    return finish(SolveStatus::infeasible, "the starting point cannot be made feasible: " + start.message, 0);
+
+  Eigen::VectorXd g(m), values(static_cast<Eigen::Index>(structure.size())), gradient(n);
+  Eigen::MatrixXd J(m, n), B;
+  // The previous iterate, for the BFGS update: z, ∇f, J and the multipliers (rows, then variables).
+  Eigen::VectorXd z_previous, gradient_previous, row_multipliers_previous, bound_multipliers_previous;
+  Eigen::MatrixXd J_previous;
+  bool has_previous = false;
+  double radius = settings.initial_trust_radius;
+  std::vector<double> accepted_costs;
+  constexpr int kMaxRoundOffSteps = 3;
+  int round_off_steps = 0;
+
+  for (int iteration = 0;; ++iteration) {
+    double f = 0.0;
+    if (!session.objective(z.data(), f) || !session.gradient(z.data(), gradient.data()) ||
+        !session.constraints(z.data(), g.data()) || !session.jacobian_values(z.data(), values.data()))
+      return finish(SolveStatus::evaluation_error,
+                    "the cost, constraints or derivatives evaluated to NaN or infinity at an iterate", iteration);
+    J.setZero();
+    for (size_t k = 0; k < structure.size(); ++k) J(structure[k].row, structure[k].col) = values[static_cast<Eigen::Index>(k)];
+    Eigen::VectorXd v;
+    detail::scaled_violation(g, g_lower, g_upper, v);
+    session.report_iteration(iteration, f, m > 0 ? v.cwiseAbs().maxCoeff() : 0.0);
+    if (session.should_stop()) return finish(stopped_status(), "stopped at a feasible iterate", iteration);
+    if (iteration >= options.max_iterations) return finish(SolveStatus::max_iterations, "iteration limit", iteration);
+
+    if (!has_previous) {
+      // The first quadratic model's scale makes its unconstrained step as long as the trust radius.
+      B = Eigen::MatrixXd::Identity(n, n) * std::max(gradient.cwiseAbs().maxCoeff() / radius, 1e-8);
+    } else {
+      // Damped BFGS (Powell) on the Lagrangian's gradient, the old multipliers at both points.
+      const Eigen::VectorXd s = z - z_previous;
+      const Eigen::VectorXd y = (gradient + J.transpose() * row_multipliers_previous + bound_multipliers_previous) -
+                                (gradient_previous + J_previous.transpose() * row_multipliers_previous +
+                                 bound_multipliers_previous);
+      const Eigen::VectorXd Bs = B * s;
+      const double sBs = s.dot(Bs), sy = s.dot(y);
+      if (sBs > 0.0) {
+        const double theta = sy >= 0.2 * sBs ? 1.0 : 0.8 * sBs / (sBs - sy);
+        const Eigen::VectorXd r = theta * y + (1.0 - theta) * Bs;
+        const double sr = s.dot(r);
+        if (sr > 0.0) B += r * r.transpose() / sr - Bs * Bs.transpose() / sBs;
+      }
+    }
+
+    // The working set, and the rows whose multipliers say the cost wants to leave them.
+    std::vector<WorkingRow> working;
+    for (Eigen::Index i = 0; i < m; ++i) {
+      if (J.row(i).cwiseAbs().maxCoeff() <= 1e-12) continue;  // no first-order information
+      if (g_lower[i] == g_upper[i])
+        working.push_back({i, false, 0});
+      else if (g[i] >= g_upper[i] - settings.activity)
+        working.push_back({i, false, +1});
+      else if (g[i] <= g_lower[i] + settings.activity)
+        working.push_back({i, false, -1});
+    }
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const double room = 1e-12 * std::max(1.0, std::abs(z[j]));
+      if (z[j] >= upper[j] - room)
+        working.push_back({j, true, +1});
+      else if (z[j] <= lower[j] + room)
+        working.push_back({j, true, -1});
+    }
+    // Active-set passes on the quadratic model: a row whose multiplier says the cost wants to
+    // leave it is dropped (the most wrong one per pass); rows and bounds that the step would
+    // cross are added, with the step ending on them.
+    Step qp;
+    bool at_working_set = true;  // every working row holds at z (none added as blocking)
+    for (int pass = 0;; ++pass) {
+      const auto a = static_cast<Eigen::Index>(working.size());
+      Eigen::MatrixXd A = Eigen::MatrixXd::Zero(a, n);
+      Eigen::VectorXd r = Eigen::VectorXd::Zero(a);
+      for (Eigen::Index k = 0; k < a; ++k) {
+        const WorkingRow& w = working[static_cast<size_t>(k)];
+        if (w.bound) {
+          A(k, w.index) = 1.0;
+          r[k] = z[w.index] - (w.side > 0 ? upper[w.index] : lower[w.index]);
+        } else {
+          A.row(k) = J.row(w.index);
+          r[k] = g[w.index] - (w.side >= 0 ? g_upper[w.index] : g_lower[w.index]);
+        }
+      }
+      at_working_set = r.size() == 0 || r.cwiseAbs().maxCoeff() <= settings.activity;
+      // Rows that already hold get a tangent step: pulling them the last tolerance-sized bit onto
+      // their surfaces would change the cost by more than the model's decrease near the optimum.
+      for (Eigen::Index k = 0; k < a; ++k)
+        if (std::abs(r[k]) <= settings.activity) r[k] = 0.0;
+      qp = solve_qp(A, r, gradient, B);
+      if (pass >= 20) break;
+      Eigen::Index most_wrong = -1;
+      double wrongness = 0.0;
+      for (Eigen::Index k = 0; k < a; ++k) {
+        const WorkingRow& w = working[static_cast<size_t>(k)];
+        const double wrong = -w.side * qp.multipliers[k] / std::max(A.row(k).norm(), 1e-300);
+        if (w.side != 0 && wrong > wrongness) {
+          wrongness = wrong;
+          most_wrong = k;
+        }
+      }
+      if (most_wrong >= 0) {
+        working.erase(working.begin() + most_wrong);
+        continue;
+      }
+      const auto in_working = [&](Eigen::Index index, bool bound) {
+        return std::any_of(working.begin(), working.end(),
+                           [&](const WorkingRow& w) { return w.index == index && w.bound == bound; });
+      };
+      bool added = false;
+      const Eigen::VectorXd g_step = g + J * qp.d;
+      for (Eigen::Index i = 0; i < m; ++i) {
+        if (g_lower[i] == g_upper[i] || in_working(i, false) || J.row(i).cwiseAbs().maxCoeff() <= 1e-12) continue;
+        const int side = g_step[i] > g_upper[i] + tol ? +1 : g_step[i] < g_lower[i] - tol ? -1 : 0;
+        if (side != 0) {
+          working.push_back({i, false, side});
+          added = true;
+        }
+      }
+      for (Eigen::Index j = 0; j < n; ++j) {
+        if (in_working(j, true)) continue;
+        const int side = z[j] + qp.d[j] > upper[j] ? +1 : z[j] + qp.d[j] < lower[j] ? -1 : 0;
+        if (side != 0) {
+          working.push_back({j, true, side});
+          added = true;
+        }
+      }
+      if (!added) break;
+    }
+    {
+      // Multipliers of every row and variable, for the Lagrangian's gradient.
+      row_multipliers_previous = Eigen::VectorXd::Zero(m);
+      bound_multipliers_previous = Eigen::VectorXd::Zero(n);
+      for (size_t k = 0; k < working.size(); ++k) {
+        const WorkingRow& w = working[k];
+        (w.bound ? bound_multipliers_previous : row_multipliers_previous)[w.index] +=
+            qp.multipliers[static_cast<Eigen::Index>(k)];
+      }
+    }
+    const double gradient_scale = std::max(1.0, gradient.cwiseAbs().maxCoeff());
+    if (options.print_level > 0)
+      std::fprintf(stderr, "fpsqp %4d  f %.10e  projected gradient %.3e  |grad f| %.3e  radius %.3e  step %.3e  working rows %zu\n",
+                   iteration, f, qp.stationarity, gradient_scale, radius, qp.d.cwiseAbs().maxCoeff(), working.size());
+    if (at_working_set && qp.stationarity <= options.tolerance * gradient_scale)
+      return finish(SolveStatus::converged,
+                    "projected gradient " + detail::scientific(qp.stationarity) + " at a feasible point", iteration);
+    // The cost no longer falls: 5 accepted steps lowered it by less than tolerance · |f|.
+    accepted_costs.push_back(f);
+    constexpr size_t window = 5;
+    if (accepted_costs.size() > window &&
+        accepted_costs[accepted_costs.size() - 1 - window] - f <= options.tolerance * std::abs(f)) {
+      const bool acceptable = qp.stationarity <= settings.acceptable_tolerance * gradient_scale;
+      return finish(acceptable ? SolveStatus::acceptable : SolveStatus::other,
+                    "the cost stopped falling; projected gradient " + detail::scientific(qp.stationarity), iteration);
+    }
+
+    // Trust region on the step, restoration of the trial point, sufficient decrease.
+    bool accepted = false;
+    while (!accepted) {
+      Eigen::VectorXd d = qp.d;
+      const double length = d.cwiseAbs().maxCoeff();
+      if (length > radius) d *= radius / length;
+      const double predicted = -(gradient.dot(d) + 0.5 * d.dot(B * d));
+      // Below the cost's round-off a decrease cannot be measured: such a step is taken when it
+      // stays feasible and does not raise the cost beyond round-off, a few times in a row at most.
+      const double round_off = 1e-14 * std::max(1.0, std::abs(f));
+      const bool unmeasurable = predicted <= round_off;
+      if (unmeasurable && ++round_off_steps > kMaxRoundOffSteps) {
+        const bool acceptable = qp.stationarity <= settings.acceptable_tolerance * gradient_scale;
+        return finish(acceptable ? SolveStatus::acceptable : SolveStatus::other,
+                      "the model's decrease is at the cost's round-off; projected gradient " +
+                          detail::scientific(qp.stationarity),
+                      iteration);
+      }
+      Eigen::VectorXd trial = z + d;
+      const detail::Restoration restored = detail::restore_feasibility(
+          session, trial, settings.lm, tol, settings.max_restoration_iterations, false);
+      if (restored.outcome == detail::RestorationOutcome::stopped)
+        return finish(stopped_status(), "stopped at a feasible iterate", iteration);
+      if (session.stop_reason() == SolveSession::StopReason::evaluation_error)
+        return finish(SolveStatus::evaluation_error, "evaluation failed in the restoration", iteration);
+      double f_trial = 0.0;
+      if (restored.outcome == detail::RestorationOutcome::feasible && session.objective(trial.data(), f_trial) &&
+          (unmeasurable ? f_trial <= f + 100 * round_off : f_trial <= f - 1e-4 * predicted && f_trial < f)) {
+        if (!unmeasurable) round_off_steps = 0;
+        const double ratio = predicted > 0.0 ? (f - f_trial) / predicted : 1.0;
+        if (ratio > 0.75 && length >= radius) radius = std::min(2.0 * radius, settings.max_trust_radius);
+        if (ratio < 0.25) radius = std::max(radius / 2.0, settings.min_trust_radius);
+        z_previous = z;
+        gradient_previous = gradient;
+        J_previous = J;
+        has_previous = true;
+        z = trial;
+        accepted = true;
+        break;
+      }
+      radius = std::min(radius, length) / 4.0;
+      if (radius < settings.min_trust_radius) {
+        const bool acceptable = qp.stationarity <= settings.acceptable_tolerance * gradient_scale;
+        return finish(acceptable ? SolveStatus::acceptable : SolveStatus::other,
+                      "the trust region collapsed; projected gradient " + detail::scientific(qp.stationarity),
+                      iteration);
+      }
+    }
+  }
+}
+
+std::unique_ptr<Solver> make_feasible_path_sqp_solver() { return std::make_unique<FeasiblePathSqpSolver>(); }
+
+}  // namespace gait::opt

@@ -1,0 +1,176 @@
+#include "restoration.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <string>
+#include <vector>
+
+#include "gait/errors.hpp"
+
+namespace gait::opt::detail {
+
+std::string scientific(double value) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.3e", value);
+  return text;
+}
+
+LmSettings read_lm_settings(const SolverOptions& options, const std::string& prefix,
+                            const std::vector<std::string>& ignored) {
+  LmSettings s;
+  for (const auto& [key, value] : options.solver_specific) {
+    if (std::find(ignored.begin(), ignored.end(), key) != ignored.end()) continue;
+    double* target = key == "initial_damping" ? &s.initial_damping
+                     : key == "max_damping"   ? &s.max_damping
+                     : key == "min_progress"  ? &s.min_progress
+                                              : nullptr;
+    if (target == nullptr) {
+      std::string valid = "initial_damping, max_damping, min_progress";
+      for (const auto& k : ignored) valid += ", " + k;
+      throw ConfigError(prefix + ": unknown solver option '" + key + "' (valid: " + valid + ")");
+    }
+    if (const double* d = std::get_if<double>(&value))
+      *target = *d;
+    else if (const int* i = std::get_if<int>(&value))
+      *target = *i;
+    else
+      throw ConfigError(prefix + ": solver option '" + key + "' must be a number");
+    if (!(*target > 0.0)) throw ConfigError(prefix + ": solver option '" + key + "' must be > 0");
+  }
+  if (s.max_damping < s.initial_damping) throw ConfigError(prefix + ": max_damping must be >= initial_damping");
+  return s;
+}
+
+void scaled_violation(const Eigen::VectorXd& g, const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
+                      Eigen::VectorXd& v, Eigen::VectorXd* active) {
+  v.setZero(g.size());
+  if (active) active->setZero(g.size());
+  for (Eigen::Index i = 0; i < g.size(); ++i) {
+    double d = 0.0;
+    if (g[i] > upper[i])
+      d = g[i] - upper[i];
+    else if (g[i] < lower[i])
+      d = g[i] - lower[i];
+    else
+      continue;
+    v[i] = d;
+    if (active) (*active)[i] = 1.0;
+  }
+}
+
+Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const LmSettings& settings,
+                                double tolerance, int max_iterations, bool report, int first_iteration) {
+  const Eigen::Index n = session.num_variables(), m = session.num_constraints();
+  const auto& structure = session.jacobian_structure();
+  const Eigen::VectorXd &lower = session.z_lower(), &upper = session.z_upper();
+
+  z = z.cwiseMax(lower).cwiseMin(upper);
+  Eigen::VectorXd g(m), v(m), active(m), values(static_cast<Eigen::Index>(structure.size()));
+  Eigen::VectorXd trial(n), g_trial(m), v_trial(m);
+  Eigen::MatrixXd J(m, n);
+  Eigen::VectorXd z_previous, g_previous;
+  std::vector<double> merits;  // ½‖v‖² at each iterate whose Jacobian was evaluated
+  bool has_previous = false;
+  double damping = settings.initial_damping;
+
+  Restoration result;
+  auto finish = [&](RestorationOutcome outcome, const std::string& why, int iterations) {
+    result.outcome = outcome;
+    result.message = why;
+    result.iterations = iterations;
+    result.violation = m > 0 ? v.cwiseAbs().maxCoeff() : 0.0;
+    return result;
+  };
+  if (!session.constraints(z.data(), g.data())) {
+    v.setConstant(m, std::nan(""));
+    return finish(RestorationOutcome::evaluation_error, "the constraints cannot be evaluated at the initial point", 0);
+  }
+  scaled_violation(g, session.g_lower(), session.g_upper(), v, &active);
+
+  for (int iteration = 0;; ++iteration) {
+    const double largest = m > 0 ? v.cwiseAbs().maxCoeff() : 0.0;
+    if (report) {
+      double f = 0.0;
+      if (!session.objective(z.data(), f)) f = std::nan("");
+      session.report_iteration(first_iteration + iteration, f, largest);
+    }
+    if (largest <= tolerance)
+      return finish(RestorationOutcome::feasible, "feasible: largest scaled violation " + scientific(largest), iteration);
+    if (session.should_stop()) {
+      const bool time = session.stop_reason() == SolveSession::StopReason::time_limit;
+      return finish(RestorationOutcome::stopped, time ? "time limit" : "stop requested", iteration);
+    }
+    if (iteration >= max_iterations) return finish(RestorationOutcome::iteration_limit, "iteration limit", iteration);
+
+    if (!session.jacobian_values(z.data(), values.data())) {
+      // A point whose values are finite but whose sensitivities are not (e.g. a guard crossed
+      // tangentially): step back to the previous iterate with more damping.
+      if (session.stop_reason() == SolveSession::StopReason::evaluation_error || !has_previous)
+        return finish(RestorationOutcome::evaluation_error, "the constraint Jacobian cannot be evaluated", iteration);
+      z = z_previous;
+      g = g_previous;
+      scaled_violation(g, session.g_lower(), session.g_upper(), v, &active);
+      damping *= 4.0;
+      has_previous = false;
+      if (damping > settings.max_damping)
+        return finish(RestorationOutcome::evaluation_error, "the constraint Jacobian cannot be evaluated", iteration);
+      continue;
+    }
+    J.setZero();
+    for (size_t k = 0; k < structure.size(); ++k)
+      J(structure[k].row, structure[k].col) = active[structure[k].row] * values[static_cast<Eigen::Index>(k)];
+    const Eigen::VectorXd gradient = J.transpose() * v;
+    // Held variables: at a bound, with the descent direction pointing out of the box.
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const double room = 1e-12 * std::max(1.0, std::abs(z[j]));
+      if ((z[j] <= lower[j] + room && gradient[j] > 0.0) || (z[j] >= upper[j] - room && gradient[j] < 0.0))
+        J.col(j).setZero();
+    }
+    // Stagnation: accepted steps that no longer lower the violation meaningfully.
+    merits.push_back(v.squaredNorm());
+    constexpr size_t window = 5;
+    if (merits.size() > window && merits.back() > (1.0 - settings.min_progress) * merits[merits.size() - 1 - window])
+      return finish(RestorationOutcome::stalled,
+                    "stalled: the violation fell by less than " + scientific(100 * settings.min_progress) +
+                        " % over 5 iterations (a local minimum of the violation, largest " + scientific(largest) + ")",
+                    iteration);
+    const Eigen::MatrixXd normal = J.transpose() * J;
+    const Eigen::VectorXd rhs = -(J.transpose() * v);
+    const double merit = v.squaredNorm();
+
+    bool accepted = false;
+    while (!accepted) {
+      Eigen::MatrixXd system = normal;
+      system.diagonal().array() += damping * (1.0 + normal.diagonal().array());
+      const Eigen::VectorXd step = system.ldlt().solve(rhs);
+      trial = (z + step).cwiseMax(lower).cwiseMin(upper);
+      // A trial point whose simulation fails (NaN) is a rejected step, not an error.
+      if (session.constraints(trial.data(), g_trial.data())) {
+        scaled_violation(g_trial, session.g_lower(), session.g_upper(), v_trial, nullptr);
+        if (v_trial.squaredNorm() < merit) {
+          z_previous = z;
+          g_previous = g;
+          has_previous = true;
+          z = trial;
+          g = g_trial;
+          scaled_violation(g, session.g_lower(), session.g_upper(), v, &active);
+          damping = std::max(damping / 3.0, 1e-12);
+          accepted = true;
+          break;
+        }
+      } else if (session.stop_reason() == SolveSession::StopReason::evaluation_error) {
+        return finish(RestorationOutcome::evaluation_error, "evaluation failed at a trial point", iteration);
+      }
+      if (session.should_stop()) break;
+      damping *= 4.0;
+      if (damping > settings.max_damping)
+        return finish(RestorationOutcome::stalled,
+                      "stalled: no step lowers the violation (a local minimum of the violation, largest " +
+                          scientific(largest) + ")",
+                      iteration);
+    }
+  }
+}
+
+}  // namespace gait::opt::detail

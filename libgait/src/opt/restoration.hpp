@@ -1,0 +1,47 @@
+#pragma once
+// Levenberg–Marquardt on the constraint violation, from any point of a solve session: the whole
+// of the "lm" solver, and the restoration step of the feasible-path SQP solver. Private to
+// libgait/src/opt.
+#include <Eigen/Dense>
+
+#include <string>
+
+#include "gait/opt/solve_session.hpp"
+
+namespace gait::opt::detail {
+
+struct LmSettings {
+  double initial_damping = 1e-2;
+  double max_damping = 1e8;
+  double min_progress = 1e-2;  // relative fall of ‖v‖² over 5 iterations below which it has stalled
+};
+
+/// Reads "initial_damping", "max_damping" and "min_progress" from options.solver_specific;
+/// `prefix` is the solver's name in error messages. Keys in `ignored` are left for the caller.
+LmSettings read_lm_settings(const SolverOptions& options, const std::string& prefix,
+                            const std::vector<std::string>& ignored = {});
+
+enum class RestorationOutcome { feasible, stalled, iteration_limit, stopped, evaluation_error };
+
+struct Restoration {
+  RestorationOutcome outcome = RestorationOutcome::stalled;
+  int iterations = 0;       ///< Jacobians used
+  double violation = 0.0;   ///< largest scaled violation at the end
+  std::string message;
+};
+
+/// The violation v(g) in solver scaling (equality rows: g − b; inequality rows: the distance
+/// outside [lower, upper], 0 inside) and optionally which rows it counts (1) or not (0).
+void scaled_violation(const Eigen::VectorXd& g, const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
+                      Eigen::VectorXd& v, Eigen::VectorXd* active = nullptr);
+
+/// Minimises ½‖v(z)‖² from z (clamped to the bounds) until the largest violation is ≤
+/// `tolerance`, it stalls, or `max_iterations` Jacobians are used; z is the last accepted point.
+/// With `report`, every iteration goes to the session's progress callback, numbered from
+/// `first_iteration`.
+Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const LmSettings& settings,
+                                double tolerance, int max_iterations, bool report, int first_iteration = 0);
+
+std::string scientific(double value);
+
+}  // namespace gait::opt::detail
