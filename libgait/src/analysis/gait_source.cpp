@@ -296,7 +296,11 @@ PeriodicOrbit find_gait_orbit(const GaitSource& source, const std::string& secti
       return find_periodic_orbit(loop, source.parameters, canonical, ref, options);
     }
   }
+  // Newton from the gait's own start first: settling first would carry the start of an unstable
+  // designed orbit (inner-loop spectral radius above 1) away to whatever orbit attracts it.
   if (options.settle_steps == 0) {
+    PeriodicOrbit direct = find_periodic_orbit(loop, source.parameters, canonical, ref, options);
+    if (direct.converged || source.settings.stability.settle_steps == 0) return direct;
     options.settle_steps = source.settings.stability.settle_steps;
     options.settle_tolerance = source.settings.stability.settle_tolerance;
   }

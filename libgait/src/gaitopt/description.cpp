@@ -1,6 +1,7 @@
 #include "gait/gaitopt/description.hpp"
 
 #include <algorithm>
+#include <tuple>
 #include <cmath>
 #include <set>
 
@@ -156,7 +157,7 @@ void read_cost(TableReader& t, CostSettings& c) {
 void read_constraints(TableReader& t, const hzd::ClosedLoop& cl, ConstraintSettings& c) {
   hzd::check_keys(t, {"torque_limits", "workspace", "normal_force", "friction", "clearance", "phase_monotone", "speed",
                       "speed_tolerance", "domain_fractions", "path_tolerance", "phase_end",
-                      "contact_start_force"});
+                      "contact_start_force", "end_bounds"});
   c.torque_limits = t.optional_boolean("torque_limits").value_or(true);
   c.workspace = t.optional_boolean("workspace").value_or(true);
   c.normal_force = t.optional_boolean("normal_force").value_or(true);
@@ -191,6 +192,36 @@ void read_constraints(TableReader& t, const hzd::ClosedLoop& cl, ConstraintSetti
       f.lower = lo;
       f.upper = hi;
       c.domain_fractions.push_back(f);
+    }
+  }
+  if (const toml::node* node = t.get("end_bounds")) {
+    const char* expected = "expected { <domain> = { <coordinate> = [lower, upper], ... }, ... }";
+    const toml::table* table = node->as_table();
+    if (!table) t.fail("end_bounds", expected);
+    TableReader bounds(*table, t.child_path("end_bounds"), t.context());
+    const auto& domains = cl.plant().domains();
+    std::vector<std::string> names;
+    for (const auto& d : domains) names.push_back(d.name);
+    for (auto&& [key, value] : *table) {
+      const std::string domain(key.str());
+      int hybrid_domain = -1;
+      for (size_t i = 0; i < domains.size(); ++i)
+        if (domains[i].name == domain) hybrid_domain = static_cast<int>(i);
+      if (hybrid_domain < 0) bounds.fail(domain, "unknown hybrid-model domain (the robot has: " + join(names) + ")");
+      const toml::table* per_coordinate = value.as_table();
+      if (!per_coordinate) bounds.fail(domain, expected);
+      TableReader coordinates(*per_coordinate, bounds.child_path(domain), t.context());
+      for (auto&& [coordinate_key, range] : *per_coordinate) {
+        (void)range;
+        EndBound b;
+        b.domain = domain;
+        b.hybrid_domain = hybrid_domain;
+        b.coordinate = std::string(coordinate_key.str());
+        b.coordinate_index = cl.plant().description().coordinate_index(b.coordinate);
+        if (b.coordinate_index < 0) coordinates.fail(b.coordinate, "unknown coordinate of the robot");
+        std::tie(b.lower, b.upper) = number_pair(coordinates, b.coordinate);
+        c.end_bounds.push_back(b);
+      }
     }
   }
 }
@@ -373,7 +404,8 @@ void read_guess(TableReader& t, const hzd::ClosedLoop& cl, GuessSettings& g) {
 const std::vector<std::string>& relaxable_constraint_groups() {
   static const std::vector<std::string> names = {"speed",         "domain_fractions", "contact_start_force",
                                                  "clearance",     "friction",         "torque_limits",
-                                                 "normal_force",  "phase_monotone",   "workspace"};
+                                                 "normal_force",  "phase_monotone",   "workspace",
+                                                 "end_bounds"};
   return names;
 }
 
@@ -397,6 +429,8 @@ ConstraintSettings relaxed(ConstraintSettings c, const std::vector<std::string>&
       c.phase_monotone = false;
     else if (g == "workspace")
       c.workspace = false;
+    else if (g == "end_bounds")
+      c.end_bounds.clear();
     else
       throw ConfigError("unknown constraint group '" + g + "' (" + join(relaxable_constraint_groups()) + ")");
   }

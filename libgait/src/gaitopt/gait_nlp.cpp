@@ -942,6 +942,36 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
                    });
   }
 
+  if (!desc.constraints.end_bounds.empty()) {
+    struct EndRow {
+      int phase;
+      int coordinate;
+    };
+    std::vector<EndRow> rows;
+    std::vector<double> lo, hi, scale;
+    for (const EndBound& b : desc.constraints.end_bounds) {
+      int phase = -1;
+      for (int k = 0; k < K; ++k)
+        if (C.phases[static_cast<size_t>(k)].hybrid_domain == b.hybrid_domain && C.phases[static_cast<size_t>(k)].last_of_domain)
+          phase = k;
+      if (phase < 0) throw ConfigError("optimisation.constraints.end_bounds: domain '" + b.domain + "' is not part of the step");
+      rows.push_back({phase, b.coordinate_index});
+      lo.push_back(b.lower);
+      hi.push_back(b.upper);
+      scale.push_back(sc.coordinate[b.coordinate_index]);
+    }
+    auto vec = [](const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())).eval(); };
+    add_constraint("end_bounds", vec(lo), vec(hi), vec(scale), C.all_dependencies(),
+                   [rows](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+                     const auto& st = c.cl->state_layout();
+                     for (size_t r = 0; r < rows.size(); ++r) {
+                       const PhaseEvaluation& ph = e.phases[static_cast<size_t>(rows[r].phase)];
+                       g[static_cast<Eigen::Index>(r)] = ph.x_minus[st.q_offset + rows[r].coordinate];
+                       if (J) J->row(static_cast<Eigen::Index>(r)) = ph.d_minus.row(st.q_offset + rows[r].coordinate);
+                     }
+                   });
+  }
+
   // ---- cost ----
   {
     const CostKind kind = desc.cost.kind;

@@ -258,6 +258,52 @@ bool chained_step(const GaitNlp& nlp, const GaitPoint& gait, const Eigen::Vector
   return true;
 }
 
+// The central-difference step of the periodic refinement, in units of the NLP's scales.
+constexpr double kRefinementStep = 1e-4;
+
+// Directions of (q, q̇) (columns, in units of `scale` per entry) along which the first phase's
+// start stays on its domain's constraints to first order: q in the null space of the constraint
+// Jacobian Φ(q) and of the limits it sits at, q̇ in the same space (Φ q̇ = 0).
+Eigen::MatrixXd consistent_directions(const GaitNlp& nlp, const Eigen::VectorXd& x, const Eigen::VectorXd& scale) {
+  const hzd::HybridPlant& plant = nlp.closed_loop().plant();
+  const int n = plant.num_coordinates();
+  const hzd::PlantDomain& domain = plant.domains().at(static_cast<size_t>(nlp.phases().at(0).hybrid_domain));
+  const Eigen::VectorXd q = x.head(n);
+  std::vector<Eigen::RowVectorXd> rows;
+  for (const hzd::PlantConstraint& c : domain.constraints) {
+    if (c.kind == hzd::PlantConstraint::Kind::coordinate) {
+      rows.push_back(Eigen::RowVectorXd::Unit(n, c.coordinate));
+    } else {
+      rows.push_back(plant.point_jacobian(plant.description().point_index(c.point), q).row(c.axis));
+    }
+  }
+  // A combination within a few difference steps of a robot-file limit is held too: that is a hard
+  // stop (MABEL's B-spring pulley, 3e-7 rad off its stop at touchdown), where the dynamics have a
+  // kink that central differences straddle (they made entries of dP/dx reach 8e3).
+  const Eigen::VectorXd q_scale = scale.head(n);
+  for (const robot::LimitDescription& limit : plant.description().limits) {
+    const double value = limit.coordinate.value(q);
+    const double room = 10 * kRefinementStep * limit.coordinate.coefficients.cwiseAbs().dot(q_scale);
+    if (std::abs(value - limit.lower) <= room || std::abs(value - limit.upper) <= room)
+      rows.push_back(limit.coordinate.coefficients.transpose());
+  }
+  Eigen::MatrixXd phi(static_cast<Eigen::Index>(rows.size()), n);
+  for (size_t i = 0; i < rows.size(); ++i) phi.row(static_cast<Eigen::Index>(i)) = rows[i];
+  Eigen::MatrixXd null_space = Eigen::MatrixXd::Identity(n, n);
+  if (phi.rows() > 0) {
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(phi * q_scale.asDiagonal(), Eigen::ComputeFullV);
+    Eigen::Index rank = 0;
+    const auto& sigma = svd.singularValues();
+    while (rank < sigma.size() && sigma[rank] > 1e-10 * sigma[0]) ++rank;
+    null_space = svd.matrixV().rightCols(n - rank);
+  }
+  const Eigen::Index r = null_space.cols();
+  Eigen::MatrixXd directions = Eigen::MatrixXd::Zero(2 * n, 2 * r);
+  directions.topLeftCorner(n, r) = q_scale.asDiagonal() * null_space;
+  directions.bottomRightCorner(n, r) = scale.tail(n).asDiagonal() * null_space;
+  return directions;
+}
+
 }  // namespace
 
 PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, double tolerance, int max_steps) {
@@ -274,21 +320,24 @@ PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, do
   Eigen::VectorXd scale(m);
   scale << sc.coordinate, sc.coordinate / sc.time;
   for (; r.newton_steps < max_steps && r.final_error > tolerance; ++r.newton_steps) {
-    Eigen::MatrixXd J(m, m);  // dF/dx = dP/dx − I, central differences
-    for (Eigen::Index j = 0; j < m; ++j) {
+    // Perturbations that keep the start consistent with its domain's constraints: a start that
+    // violates them (the stance toe off the ground) is not a state of the closed loop, and
+    // differences through such starts stalled Newton at 1e-4 on MABEL.
+    const Eigen::MatrixXd directions = consistent_directions(nlp, x, scale);
+    const Eigen::Index d = directions.cols();
+    Eigen::MatrixXd J(m, d);  // dF/dδ along the directions, central differences
+    for (Eigen::Index j = 0; j < d; ++j) {
       // A step well above the simulation's noise (rel_tol 1e-8): the difference quotient is then
       // good to about 1e-4, enough for Newton; at 1e-6 noise stalled it at 3e-6 on MABEL.
-      const double h = 1e-4 * std::max(std::abs(x[j]), scale[j]);
-      Eigen::VectorXd xp = x, xm = x, ep, em;
-      xp[j] += h;
-      xm[j] -= h;
+      const double h = kRefinementStep;
+      Eigen::VectorXd xp = x + h * directions.col(j), xm = x - h * directions.col(j), ep, em;
       if (!chained_step(nlp, gait, xp, ep, nullptr) || !chained_step(nlp, gait, xm, em, nullptr)) {
         r.message = "a perturbed chained step does not complete";
         return r;
       }
       J.col(j) = (ep - xp - (em - xm)) / (2 * h);
     }
-    const Eigen::VectorXd dx = J.colPivHouseholderQr().solve(-F);
+    const Eigen::VectorXd dx = directions * J.colPivHouseholderQr().solve(-F);
     // Backtracking: far from the orbit a full step can leave the gait's domain of attraction.
     bool lowered = false;
     for (double fraction = 1.0; fraction >= 1.0 / 16 && !lowered; fraction /= 2) {

@@ -70,6 +70,16 @@ struct DomainFraction {
   double lower = 0.0, upper = 1.0;
 };
 
+/// Bounds on a coordinate at the end of a hybrid domain: its value in x⁻, before the guard's
+/// reset (end_bounds = { <domain> = { <coordinate> = [lower, upper] } }).
+struct EndBound {
+  std::string domain;
+  int hybrid_domain = -1;
+  std::string coordinate;
+  int coordinate_index = -1;
+  double lower = 0.0, upper = 0.0;
+};
+
 struct ConstraintSettings {
   bool torque_limits = true;   ///< ∫ max(0, |u_i| − u_max,i)² dt ≤ path_tolerance
   bool workspace = true;       ///< the robot file's [[limits]] at every phase boundary and on the Bézier hull
@@ -83,6 +93,10 @@ struct ConstraintSettings {
   double contact_start_force = 0.0;
   double speed_tolerance = 0.0;  ///< m/s: |v − v_target| ≤ speed_tolerance
   std::vector<DomainFraction> domain_fractions;
+  /// Keeps an optimum off a non-smooth point of the step map: MABEL's stance must end (normal
+  /// force zero) with the unilateral B-spring still compressed, or liftoff and the spring
+  /// reaching its stop coincide and the step map has a kink there.
+  std::vector<EndBound> end_bounds;
   /// Normalised phase s at which each domain's last phase ends (its guard fires). Below 1 so that
   /// the event stays inside the Bézier polynomial's range [0, 1] (outside, the closed loop
   /// continues h_d along its end tangent and h_d'' jumps to 0: the flow is not smooth there).

@@ -1,0 +1,68 @@
+// RABBIT walking designed from its problem file's cold start, as `gait optimize` runs it: Ipopt
+// converges, the gait passes the acceptance checks by simulation, and SLSQP started at Ipopt's
+// optimum finds no lower cost (issue #5's acceptance on RABBIT; the cold-start SLSQP solve that
+// reaches the same cost takes minutes and is measured in bench/bench_gaitopt instead).
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "gait/gaitopt/design.hpp"
+#include "gait/gaitopt/initial_guess.hpp"
+#include "gait/solvers/factory.hpp"
+#include "paths.hpp"
+
+namespace {
+
+using namespace gait;
+
+std::string shipped_rabbit() {
+  std::ifstream in(test::source_path("problems/rabbit_walking.toml"));
+  std::stringstream text;
+  std::string line;
+  while (std::getline(in, line)) {
+    const std::string relative = "file = \"../data/robots/";
+    if (line.rfind(relative, 0) == 0)
+      line = "file = \"" + test::source_path("data/robots/") + line.substr(relative.size());
+    text << line << "\n";
+  }
+  const std::string path = test::scratch_dir("gaitopt_rabbit_design") + "/rabbit_walking.toml";
+  std::ofstream(path) << text.str();
+  return path;
+}
+
+const gaitopt::SolverFactory factory = [](const std::string& name) { return solvers::make_solver(name); };
+
+TEST(RabbitWalkingDesign, ColdStartConvergesToAGaitThatPassesEveryCheck) {
+  const gaitopt::OptimisationProblem problem = gaitopt::load_optimisation_problem(shipped_rabbit());
+  const double speed = problem.description.speed;
+  gaitopt::DesignOptions options;
+  options.solve.max_time = 900.0;  // measured: 76 s, 268 iterations, on the 2-core machine under load
+  const gaitopt::DesignResult design =
+      gaitopt::design_gait(problem, speed, gaitopt::initial_gait(problem, speed), options, factory);
+  const gaitopt::OptimiseResult& r = design.result;
+  ASSERT_TRUE(r.solve.succeeded()) << opt::to_string(r.solve.status) << " " << r.solve.solver_status;
+  for (const auto& check : r.acceptance.checks) EXPECT_TRUE(check.passed) << check.name << ": " << check.detail;
+  const gaitopt::GaitMetrics& m = r.acceptance.metrics;
+  EXPECT_LE(m.periodicity_error, 1e-6);
+  EXPECT_NEAR(m.speed, speed, 0.01 * speed);
+  EXPECT_GT(m.min_normal_force, 0.0);
+  EXPECT_GT(m.min_toe_clearance, 0.0);
+
+  // SLSQP from Ipopt's optimum: a lower feasible cost would mean Ipopt stopped short.
+  const gaitopt::GaitNlp warm(problem.closed_loop, problem.description, speed, r.best);
+  const std::unique_ptr<opt::Solver> slsqp = solvers::make_solver("nlopt-slsqp");
+  gaitopt::OptimiseOptions slsqp_options;
+  slsqp_options.solver = "nlopt-slsqp";
+  slsqp_options.max_time = 300.0;
+  const gaitopt::OptimiseResult s =
+      gaitopt::optimise(warm, *slsqp, slsqp_options, gaitopt::default_criteria(problem.description));
+  ASSERT_FALSE(s.solve.final_point.empty());
+  if (s.solve.final_point.max_violation() <= problem.description.solver.constraint_tolerance) {
+    EXPECT_GT(s.best_cost, 0.99 * r.best_cost) << "SLSQP found a feasible gait 1 % cheaper than Ipopt's optimum";
+  }
+  EXPECT_NEAR(s.best_cost, r.best_cost, 0.01 * r.best_cost);
+}
+
+}  // namespace
