@@ -261,46 +261,88 @@ bool chained_step(const GaitNlp& nlp, const GaitPoint& gait, const Eigen::Vector
 // The central-difference step of the periodic refinement, in units of the NLP's scales.
 constexpr double kRefinementStep = 1e-4;
 
+// Whether a robot-file limit on one coordinate lies within a few refinement steps of q.
+bool near_hard_stop(const robot::LimitDescription& limit, const Eigen::VectorXd& q, const Eigen::VectorXd& q_scale,
+                    double* bound) {
+  const double value = limit.coordinate.value(q);
+  const double room = 10 * kRefinementStep * limit.coordinate.coefficients.cwiseAbs().dot(q_scale);
+  if (std::abs(value - limit.lower) <= room) {
+    if (bound) *bound = limit.lower;
+    return true;
+  }
+  if (std::abs(value - limit.upper) <= room) {
+    if (bound) *bound = limit.upper;
+    return true;
+  }
+  return false;
+}
+
+// Puts single-coordinate limits that q is near exactly on their bound; true if q changed.
+bool snap_to_hard_stops(const GaitNlp& nlp, Eigen::VectorXd& x, const Eigen::VectorXd& scale) {
+  const hzd::HybridPlant& plant = nlp.closed_loop().plant();
+  const int n = plant.num_coordinates();
+  bool changed = false;
+  for (const robot::LimitDescription& limit : plant.description().limits) {
+    const Eigen::VectorXd& c = limit.coordinate.coefficients;
+    Eigen::Index j;
+    if (c.cwiseAbs().maxCoeff(&j) == 0.0 || (c.array() != 0.0).count() != 1) continue;
+    double bound = 0.0;
+    if (!near_hard_stop(limit, x.head(n), scale.head(n), &bound)) continue;
+    const double target = (bound - limit.coordinate.offset) / c[j];
+    if (x[j] != target) {
+      x[j] = target;
+      changed = true;
+    }
+  }
+  return changed;
+}
+
 // Directions of (q, q̇) (columns, in units of `scale` per entry) along which the first phase's
 // start stays on its domain's constraints to first order: q in the null space of the constraint
 // Jacobian Φ(q) and of the limits it sits at, q̇ in the same space (Φ q̇ = 0).
+// The null space of `rows` (each scaled by `column_scale`), as columns scaled back.
+Eigen::MatrixXd scaled_null_space(const std::vector<Eigen::RowVectorXd>& rows, const Eigen::VectorXd& column_scale) {
+  const Eigen::Index n = column_scale.size();
+  if (rows.empty()) return column_scale.asDiagonal() * Eigen::MatrixXd::Identity(n, n);
+  Eigen::MatrixXd phi(static_cast<Eigen::Index>(rows.size()), n);
+  for (size_t i = 0; i < rows.size(); ++i) phi.row(static_cast<Eigen::Index>(i)) = rows[i];
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(phi * column_scale.asDiagonal(), Eigen::ComputeFullV);
+  Eigen::Index rank = 0;
+  const auto& sigma = svd.singularValues();
+  while (rank < sigma.size() && sigma[rank] > 1e-10 * sigma[0]) ++rank;
+  return column_scale.asDiagonal() * svd.matrixV().rightCols(n - rank);
+}
+
+// Directions of (q, q̇) (columns, in units of `scale` per entry) along which the first phase's
+// start stays a state of its domain. Positions: the coordinate constraints and the hard stops
+// hold (a point constraint holds its point where the phase starts, so translating the robot
+// with its toe is a state too, and the re-origin needs that direction); velocities: every
+// constraint row holds, Φ(q) q̇ = 0.
 Eigen::MatrixXd consistent_directions(const GaitNlp& nlp, const Eigen::VectorXd& x, const Eigen::VectorXd& scale) {
   const hzd::HybridPlant& plant = nlp.closed_loop().plant();
   const int n = plant.num_coordinates();
   const hzd::PlantDomain& domain = plant.domains().at(static_cast<size_t>(nlp.phases().at(0).hybrid_domain));
   const Eigen::VectorXd q = x.head(n);
-  std::vector<Eigen::RowVectorXd> rows;
+  std::vector<Eigen::RowVectorXd> position_rows, velocity_rows;
   for (const hzd::PlantConstraint& c : domain.constraints) {
     if (c.kind == hzd::PlantConstraint::Kind::coordinate) {
-      rows.push_back(Eigen::RowVectorXd::Unit(n, c.coordinate));
+      position_rows.push_back(Eigen::RowVectorXd::Unit(n, c.coordinate));
+      velocity_rows.push_back(Eigen::RowVectorXd::Unit(n, c.coordinate));
     } else {
-      rows.push_back(plant.point_jacobian(plant.description().point_index(c.point), q).row(c.axis));
+      velocity_rows.push_back(plant.point_jacobian(plant.description().point_index(c.point), q).row(c.axis));
     }
   }
   // A combination within a few difference steps of a robot-file limit is held too: that is a hard
   // stop (MABEL's B-spring pulley, 3e-7 rad off its stop at touchdown), where the dynamics have a
   // kink that central differences straddle (they made entries of dP/dx reach 8e3).
   const Eigen::VectorXd q_scale = scale.head(n);
-  for (const robot::LimitDescription& limit : plant.description().limits) {
-    const double value = limit.coordinate.value(q);
-    const double room = 10 * kRefinementStep * limit.coordinate.coefficients.cwiseAbs().dot(q_scale);
-    if (std::abs(value - limit.lower) <= room || std::abs(value - limit.upper) <= room)
-      rows.push_back(limit.coordinate.coefficients.transpose());
-  }
-  Eigen::MatrixXd phi(static_cast<Eigen::Index>(rows.size()), n);
-  for (size_t i = 0; i < rows.size(); ++i) phi.row(static_cast<Eigen::Index>(i)) = rows[i];
-  Eigen::MatrixXd null_space = Eigen::MatrixXd::Identity(n, n);
-  if (phi.rows() > 0) {
-    Eigen::JacobiSVD<Eigen::MatrixXd> svd(phi * q_scale.asDiagonal(), Eigen::ComputeFullV);
-    Eigen::Index rank = 0;
-    const auto& sigma = svd.singularValues();
-    while (rank < sigma.size() && sigma[rank] > 1e-10 * sigma[0]) ++rank;
-    null_space = svd.matrixV().rightCols(n - rank);
-  }
-  const Eigen::Index r = null_space.cols();
-  Eigen::MatrixXd directions = Eigen::MatrixXd::Zero(2 * n, 2 * r);
-  directions.topLeftCorner(n, r) = q_scale.asDiagonal() * null_space;
-  directions.bottomRightCorner(n, r) = scale.tail(n).asDiagonal() * null_space;
+  for (const robot::LimitDescription& limit : plant.description().limits)
+    if (near_hard_stop(limit, q, q_scale, nullptr)) position_rows.push_back(limit.coordinate.coefficients.transpose());
+  const Eigen::MatrixXd positions = scaled_null_space(position_rows, q_scale);
+  const Eigen::MatrixXd velocities = scaled_null_space(velocity_rows, scale.tail(n));
+  Eigen::MatrixXd directions = Eigen::MatrixXd::Zero(2 * n, positions.cols() + velocities.cols());
+  directions.topLeftCorner(n, positions.cols()) = positions;
+  directions.bottomRightCorner(n, velocities.cols()) = velocities;
   return directions;
 }
 
@@ -320,6 +362,17 @@ PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, do
   Eigen::VectorXd scale(m);
   scale << sc.coordinate, sc.coordinate / sc.time;
   for (; r.newton_steps < max_steps && r.final_error > tolerance; ++r.newton_steps) {
+    // A coordinate held at its hard stop sits exactly on it: the step map puts it there (MABEL's
+    // B-spring pulley at touchdown), and a held direction cannot remove its residual.
+    if (snap_to_hard_stops(nlp, x, scale)) {
+      if (!chained_step(nlp, gait, x, end, nullptr)) {
+        r.message = "the chained step from the start on its hard stops does not complete";
+        return r;
+      }
+      F = end - x;
+      r.final_error = F.cwiseAbs().maxCoeff();
+      if (r.final_error <= tolerance) break;
+    }
     // Perturbations that keep the start consistent with its domain's constraints: a start that
     // violates them (the stance toe off the ground) is not a state of the closed loop, and
     // differences through such starts stalled Newton at 1e-4 on MABEL.
@@ -327,9 +380,10 @@ PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, do
     const Eigen::Index d = directions.cols();
     Eigen::MatrixXd J(m, d);  // dF/dδ along the directions, central differences
     for (Eigen::Index j = 0; j < d; ++j) {
-      // A step well above the simulation's noise (rel_tol 1e-8): the difference quotient is then
-      // good to about 1e-4, enough for Newton; at 1e-6 noise stalled it at 3e-6 on MABEL.
-      const double h = kRefinementStep;
+      // Far from the orbit a step well above the simulation's noise; close to it a step of the
+      // order of the residual, so that the quotient's truncation error stays below what Newton
+      // must remove: with 1e-4 throughout, MABEL stalled at 1.7e-6.
+      const double h = std::clamp(r.final_error, kRefinementStep * 1e-3, kRefinementStep);
       Eigen::VectorXd xp = x + h * directions.col(j), xm = x - h * directions.col(j), ep, em;
       if (!chained_step(nlp, gait, xp, ep, nullptr) || !chained_step(nlp, gait, xm, em, nullptr)) {
         r.message = "a perturbed chained step does not complete";

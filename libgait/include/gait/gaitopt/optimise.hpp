@@ -83,16 +83,19 @@ struct PeriodicRefinement {
 };
 
 /// Makes the gait periodic by single shooting. The controller parameters are held; Newton on
-/// F(x₀) = P(x₀) − x₀, with P one chained step from the first phase's start (q, q̇) and its Jacobian
-/// by central differences. The starts of the later phases are then the chained states. Multiple
-/// shooting leaves continuity errors at the level of the simulation's noise (MABEL: 2e-7 scaled),
-/// and one chained step amplifies them to 1e-5–1e-4. The fixed point of the step map is what
-/// "periodic" means for the closed loop. The steps simulate at 1/100 of the optimisation's
-/// tolerances. Newton stops when a step no longer lowers max |F|, at the simulation's noise, or
-/// after `max_steps`. The gait is changed only when max |F| ≤ `tolerance`. The default is half the
-/// acceptance check's 1e-6; MABEL's noise floor at these tolerances is 0.7–2.5e-7.
-PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, double tolerance = 5e-7,
-                                         int max_steps = 6);
+/// F(x₀) = P(x₀) − x₀, with P one chained step from the first phase's start (q, q̇), x₀ moved only
+/// along states of the first domain (coordinate constraints and hard stops held in q, every
+/// constraint row in q̇; a point constraint holds its point wherever the phase starts), and the
+/// Jacobian by central differences along those directions with a step that shrinks with the
+/// residual. The starts of the later phases are then the chained states. Multiple shooting leaves
+/// continuity errors at the level of the simulation's noise (MABEL: 2e-7 scaled), and one chained
+/// step amplifies them to 1e-5–3e-3. The fixed point of the step map is what "periodic" means for
+/// the closed loop. The steps simulate at 1/100 of the optimisation's tolerances. Newton stops
+/// when a step no longer lowers max |F|, at the simulation's noise, or after `max_steps`. The gait
+/// is changed only when max |F| ≤ `tolerance`, by default just inside the acceptance check's 1e-6
+/// (MABEL's floor at these tolerances: 0.7–6e-7, measured).
+PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, double tolerance = 9e-7,
+                                         int max_steps = 12);
 
 /// Acceptance criteria of a problem: defaults with the problem's domain fractions.
 AcceptanceCriteria default_criteria(const OptimisationDescription& description);
