@@ -13,6 +13,7 @@
 #include <sstream>
 #include <string>
 
+#include "gait/gaitopt/design.hpp"
 #include "gait/gaitopt/gait_nlp.hpp"
 #include "gait/gaitopt/initial_guess.hpp"
 #include "gait/gaitopt/optimise.hpp"
@@ -38,27 +39,30 @@ Setup make(const std::string& problem_file) {
   return s;
 }
 
+// The whole design as `gait optimize` runs it (feasibility stages, main solve, polish, finishing
+// solve: gaitopt::design_gait), timed end to end; the counters are the last solve's.
 void solve(benchmark::State& state, const char* problem_file, opt::DerivativeMode mode) {
   const Setup s = make(problem_file);
-  auto solver = solvers::make_solver(s.problem.description.solver.name);
-  gaitopt::OptimiseOptions options;
-  options.derivatives = mode;
-  // A cap, so that a solve that does not converge (MABEL, docs/optimisation.md "Status") ends; the
-  // label says which status it ended with.
-  options.max_time = 900.0;
-  opt::SolveResult last;
+  gaitopt::DesignOptions options;
+  options.solve.derivatives = mode;
+  // A cap, so that a design that does not converge ends; the label says how it ended.
+  options.solve.max_time = 900.0;
+  const gaitopt::SolverFactory factory = [](const std::string& name) { return solvers::make_solver(name); };
+  gaitopt::DesignResult design;
   for (auto _ : state) {
-    last = solver->solve(s.nlp->problem(), gaitopt::solver_options(s.problem.description, options));
-    benchmark::DoNotOptimize(last.status);
+    design = gaitopt::design_gait(s.problem, s.problem.description.speed, s.start, options, factory);
+    benchmark::DoNotOptimize(design.result.solve.status);
   }
+  const opt::SolveResult& last = design.result.solve;
   const opt::Solution& best = !last.best_point.empty() ? last.best_point : last.final_point;
   state.counters["iterations"] = last.iterations;
   state.counters["points"] = last.evaluations.points;
   state.counters["s_per_point"] = last.evaluations.points > 0 ? last.wall_time / last.evaluations.points : 0.0;
   state.counters["jacobians"] = last.evaluations.jacobian;
-  state.counters["cost"] = best.empty() ? -1.0 : best.objective() / s.nlp->cost_weight();
+  state.counters["cost"] = design.result.best_cost;
   state.counters["violation"] = best.empty() ? -1.0 : best.max_violation();
   state.counters["converged"] = last.succeeded() ? 1.0 : 0.0;
+  state.counters["accepted"] = last.succeeded() && design.result.acceptance.passed ? 1.0 : 0.0;
   state.SetLabel(std::string(opt::to_string(last.status)) + " (" + last.solver_status + ")");
 }
 

@@ -3,9 +3,7 @@
 // Solves are tested in test_gaitopt_acceptance.cpp.
 #include <gtest/gtest.h>
 
-#include <fstream>
 #include <random>
-#include <sstream>
 #include <string>
 
 #include "gait/gaitopt/gait_nlp.hpp"
@@ -24,18 +22,7 @@ using namespace gait;
 // A shipped problem file with its robot path made absolute, written to a scratch directory, so
 // that the test can override the optimisation settings it depends on.
 std::string shipped(const std::string& problem, const std::string& extra_name = "", const std::string& extra = "") {
-  std::ifstream in(test::source_path("problems/" + problem));
-  std::stringstream text;
-  std::string line;
-  while (std::getline(in, line)) {
-    const std::string relative = "file = \"../data/robots/";
-    if (line.rfind(relative, 0) == 0)
-      line = "file = \"" + test::source_path("data/robots/") + line.substr(relative.size());
-    text << line << "\n";
-  }
-  const std::string path = test::scratch_dir("gaitopt_nlp_" + problem + extra_name) + "/" + problem;
-  std::ofstream(path) << text.str() << extra;
-  return path;
+  return test::shipped_problem_copy(problem, "gaitopt_nlp_" + problem + extra_name, extra);
 }
 
 struct Loaded {

@@ -4,8 +4,6 @@
 // reaches the same cost takes minutes and is measured in bench/bench_gaitopt instead).
 #include <gtest/gtest.h>
 
-#include <fstream>
-#include <sstream>
 #include <string>
 
 #include "gait/gaitopt/design.hpp"
@@ -17,25 +15,12 @@ namespace {
 
 using namespace gait;
 
-std::string shipped_rabbit() {
-  std::ifstream in(test::source_path("problems/rabbit_walking.toml"));
-  std::stringstream text;
-  std::string line;
-  while (std::getline(in, line)) {
-    const std::string relative = "file = \"../data/robots/";
-    if (line.rfind(relative, 0) == 0)
-      line = "file = \"" + test::source_path("data/robots/") + line.substr(relative.size());
-    text << line << "\n";
-  }
-  const std::string path = test::scratch_dir("gaitopt_rabbit_design") + "/rabbit_walking.toml";
-  std::ofstream(path) << text.str();
-  return path;
-}
 
 const gaitopt::SolverFactory factory = [](const std::string& name) { return solvers::make_solver(name); };
 
 TEST(RabbitWalkingDesign, ColdStartConvergesToAGaitThatPassesEveryCheck) {
-  const gaitopt::OptimisationProblem problem = gaitopt::load_optimisation_problem(shipped_rabbit());
+  const gaitopt::OptimisationProblem problem = gaitopt::load_optimisation_problem(
+      test::shipped_problem_copy("rabbit_walking.toml", "gaitopt_rabbit_design"));
   const double speed = problem.description.speed;
   gaitopt::DesignOptions options;
   options.solve.max_time = 900.0;  // measured: 76 s, 268 iterations, on the 2-core machine under load
