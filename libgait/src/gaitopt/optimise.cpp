@@ -277,11 +277,20 @@ bool near_hard_stop(const robot::LimitDescription& limit, const Eigen::VectorXd&
   return false;
 }
 
-// Puts single-coordinate limits that q is near exactly on their bound; true if q changed.
-bool snap_to_hard_stops(const GaitNlp& nlp, Eigen::VectorXd& x, const Eigen::VectorXd& scale) {
+// Puts the first domain's coordinate constraints exactly on their values with zero rate, and
+// single-coordinate limits that q is near exactly on their bound; true if x changed. Newton
+// cannot remove a residual along a held direction, and the step map puts these there.
+bool snap_onto_domain(const GaitNlp& nlp, Eigen::VectorXd& x, const Eigen::VectorXd& scale) {
   const hzd::HybridPlant& plant = nlp.closed_loop().plant();
   const int n = plant.num_coordinates();
   bool changed = false;
+  const hzd::PlantDomain& domain = plant.domains().at(static_cast<size_t>(nlp.phases().at(0).hybrid_domain));
+  for (const hzd::PlantConstraint& c : domain.constraints) {
+    if (c.kind != hzd::PlantConstraint::Kind::coordinate) continue;
+    if (x[c.coordinate] != c.value || x[n + c.coordinate] != 0.0) changed = true;
+    x[c.coordinate] = c.value;
+    x[n + c.coordinate] = 0.0;
+  }
   for (const robot::LimitDescription& limit : plant.description().limits) {
     const Eigen::VectorXd& c = limit.coordinate.coefficients;
     Eigen::Index j;
@@ -362,11 +371,11 @@ PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, do
   Eigen::VectorXd scale(m);
   scale << sc.coordinate, sc.coordinate / sc.time;
   for (; r.newton_steps < max_steps && r.final_error > tolerance; ++r.newton_steps) {
-    // A coordinate held at its hard stop sits exactly on it: the step map puts it there (MABEL's
-    // B-spring pulley at touchdown), and a held direction cannot remove its residual.
-    if (snap_to_hard_stops(nlp, x, scale)) {
+    // Held coordinates sit exactly where the step map puts them (MABEL: the swing B-spring pulley
+    // at rest with zero rate, the stance one at its stop at touchdown).
+    if (snap_onto_domain(nlp, x, scale)) {
       if (!chained_step(nlp, gait, x, end, nullptr)) {
-        r.message = "the chained step from the start on its hard stops does not complete";
+        r.message = "the chained step from the start on its held coordinates does not complete";
         return r;
       }
       F = end - x;
