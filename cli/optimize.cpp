@@ -148,7 +148,10 @@ int run(const OptimizeOptions& o) {
           << refined.final_error << " in " << refined.newton_steps << " Newton steps"
           << (refined.converged ? "" : "; not used: " + refined.message) << "\n";
     for (const auto& c : result.acceptance.checks) log << (c.passed ? "  ok    " : "  FAIL  ") << c.name << ": " << c.detail << "\n";
-    log << "wrote " << o.output << (converged && accepted ? "" : " (best point; not an accepted gait)") << "\n";
+    const char* what = converged && accepted ? ""
+                       : accepted            ? " (best point: it passes every check, but the solver did not converge)"
+                                             : " (best point; not an accepted gait)";
+    log << "wrote " << o.output << what << "\n";
   }
   if (converged && accepted) return static_cast<int>(ExitCode::ok);
   if (s.status == opt::SolveStatus::evaluation_error && s.evaluation_exception) return static_cast<int>(opt::exit_code(s));
