@@ -34,14 +34,7 @@ Settings read_settings(const SolverOptions& options) {
   s.lm = detail::read_lm_settings(options, "fpsqp", kOwnKeys);
   for (const auto& [key, value] : options.solver_specific) {
     if (std::find(kOwnKeys.begin(), kOwnKeys.end(), key) == kOwnKeys.end()) continue;
-    double number = 0.0;
-    if (const double* d = std::get_if<double>(&value))
-      number = *d;
-    else if (const int* i = std::get_if<int>(&value))
-      number = *i;
-    else
-      throw ConfigError("fpsqp: solver option '" + key + "' must be a number");
-    if (!(number > 0.0)) throw ConfigError("fpsqp: solver option '" + key + "' must be > 0");
+    const double number = detail::positive_option("fpsqp", key, value);
     if (key == "initial_trust_radius") s.initial_trust_radius = number;
     if (key == "min_trust_radius") s.min_trust_radius = number;
     if (key == "max_trust_radius") s.max_trust_radius = number;
@@ -138,8 +131,9 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
 
   Eigen::VectorXd g(m), values(static_cast<Eigen::Index>(structure.size())), gradient(n);
   Eigen::MatrixXd J(m, n), B;
-  // The previous iterate, for the BFGS update: z, ∇f, J and the multipliers (rows, then variables).
-  Eigen::VectorXd z_previous, gradient_previous, row_multipliers_previous, bound_multipliers_previous;
+  // The previous iterate, for the BFGS update: z, ∇f, J and the constraint rows' multipliers (the
+  // bounds' multipliers multiply constant rows, so they drop out of the Lagrangian's gradient change).
+  Eigen::VectorXd z_previous, gradient_previous, row_multipliers_previous;
   Eigen::MatrixXd J_previous;
   bool has_previous = false;
   double radius = settings.initial_trust_radius;
@@ -167,9 +161,7 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
     } else {
       // Damped BFGS (Powell) on the Lagrangian's gradient, the old multipliers at both points.
       const Eigen::VectorXd s = z - z_previous;
-      const Eigen::VectorXd y = (gradient + J.transpose() * row_multipliers_previous + bound_multipliers_previous) -
-                                (gradient_previous + J_previous.transpose() * row_multipliers_previous +
-                                 bound_multipliers_previous);
+      const Eigen::VectorXd y = gradient - gradient_previous + (J - J_previous).transpose() * row_multipliers_previous;
       const Eigen::VectorXd Bs = B * s;
       const double sBs = s.dot(Bs), sy = s.dot(y);
       if (sBs > 0.0) {
@@ -262,17 +254,17 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
       }
       if (!added) break;
     }
-    {
-      // Multipliers of every row and variable, for the Lagrangian's gradient.
-      row_multipliers_previous = Eigen::VectorXd::Zero(m);
-      bound_multipliers_previous = Eigen::VectorXd::Zero(n);
-      for (size_t k = 0; k < working.size(); ++k) {
-        const WorkingRow& w = working[k];
-        (w.bound ? bound_multipliers_previous : row_multipliers_previous)[w.index] +=
-            qp.multipliers[static_cast<Eigen::Index>(k)];
-      }
-    }
+    // Multipliers of every constraint row, for the Lagrangian's gradient.
+    row_multipliers_previous = Eigen::VectorXd::Zero(m);
+    for (size_t k = 0; k < working.size(); ++k)
+      if (!working[k].bound) row_multipliers_previous[working[k].index] += qp.multipliers[static_cast<Eigen::Index>(k)];
     const double gradient_scale = std::max(1.0, gradient.cwiseAbs().maxCoeff());
+    // Where no further progress can be made: acceptable if the projected gradient is small enough.
+    const auto stalled = [&](const std::string& why) {
+      const bool acceptable = qp.stationarity <= settings.acceptable_tolerance * gradient_scale;
+      return finish(acceptable ? SolveStatus::acceptable : SolveStatus::other,
+                    why + "; projected gradient " + detail::scientific(qp.stationarity), iteration);
+    };
     if (options.print_level > 0)
       std::fprintf(stderr, "fpsqp %4d  f %.10e  projected gradient %.3e  |grad f| %.3e  radius %.3e  step %.3e  working rows %zu\n",
                    iteration, f, qp.stationarity, gradient_scale, radius, qp.d.cwiseAbs().maxCoeff(), working.size());
@@ -283,11 +275,8 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
     accepted_costs.push_back(f);
     constexpr size_t window = 5;
     if (accepted_costs.size() > window &&
-        accepted_costs[accepted_costs.size() - 1 - window] - f <= options.tolerance * std::abs(f)) {
-      const bool acceptable = qp.stationarity <= settings.acceptable_tolerance * gradient_scale;
-      return finish(acceptable ? SolveStatus::acceptable : SolveStatus::other,
-                    "the cost stopped falling; projected gradient " + detail::scientific(qp.stationarity), iteration);
-    }
+        accepted_costs[accepted_costs.size() - 1 - window] - f <= options.tolerance * std::abs(f))
+      return stalled("the cost stopped falling");
 
     // Trust region on the step, restoration of the trial point, sufficient decrease.
     bool accepted = false;
@@ -300,13 +289,8 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
       // stays feasible and does not raise the cost beyond round-off, a few times in a row at most.
       const double round_off = 1e-14 * std::max(1.0, std::abs(f));
       const bool unmeasurable = predicted <= round_off;
-      if (unmeasurable && ++round_off_steps > kMaxRoundOffSteps) {
-        const bool acceptable = qp.stationarity <= settings.acceptable_tolerance * gradient_scale;
-        return finish(acceptable ? SolveStatus::acceptable : SolveStatus::other,
-                      "the model's decrease is at the cost's round-off; projected gradient " +
-                          detail::scientific(qp.stationarity),
-                      iteration);
-      }
+      if (unmeasurable && ++round_off_steps > kMaxRoundOffSteps)
+        return stalled("the model's decrease is at the cost's round-off");
       Eigen::VectorXd trial = z + d;
       const detail::Restoration restored = detail::restore_feasibility(
           session, trial, settings.lm, tol, settings.max_restoration_iterations, false);
@@ -330,12 +314,7 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
         break;
       }
       radius = std::min(radius, length) / 4.0;
-      if (radius < settings.min_trust_radius) {
-        const bool acceptable = qp.stationarity <= settings.acceptable_tolerance * gradient_scale;
-        return finish(acceptable ? SolveStatus::acceptable : SolveStatus::other,
-                      "the trust region collapsed; projected gradient " + detail::scientific(qp.stationarity),
-                      iteration);
-      }
+      if (radius < settings.min_trust_radius) return stalled("the trust region collapsed");
     }
   }
 }

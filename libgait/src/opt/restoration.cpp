@@ -16,6 +16,18 @@ std::string scientific(double value) {
   return text;
 }
 
+double positive_option(const std::string& prefix, const std::string& key, const OptionValue& value) {
+  double number = 0.0;
+  if (const double* d = std::get_if<double>(&value))
+    number = *d;
+  else if (const int* i = std::get_if<int>(&value))
+    number = *i;
+  else
+    throw ConfigError(prefix + ": solver option '" + key + "' must be a number");
+  if (!(number > 0.0)) throw ConfigError(prefix + ": solver option '" + key + "' must be > 0");
+  return number;
+}
+
 LmSettings read_lm_settings(const SolverOptions& options, const std::string& prefix,
                             const std::vector<std::string>& ignored) {
   LmSettings s;
@@ -30,13 +42,7 @@ LmSettings read_lm_settings(const SolverOptions& options, const std::string& pre
       for (const auto& k : ignored) valid += ", " + k;
       throw ConfigError(prefix + ": unknown solver option '" + key + "' (valid: " + valid + ")");
     }
-    if (const double* d = std::get_if<double>(&value))
-      *target = *d;
-    else if (const int* i = std::get_if<int>(&value))
-      *target = *i;
-    else
-      throw ConfigError(prefix + ": solver option '" + key + "' must be a number");
-    if (!(*target > 0.0)) throw ConfigError(prefix + ": solver option '" + key + "' must be > 0");
+    *target = positive_option(prefix, key, value);
   }
   if (s.max_damping < s.initial_damping) throw ConfigError(prefix + ": max_damping must be >= initial_damping");
   return s;

@@ -16,6 +16,10 @@ struct LmSettings {
   double min_progress = 1e-2;  // relative fall of ‖v‖² over 5 iterations below which it has stalled
 };
 
+/// A solver option that must be a positive number (an integer is accepted); `prefix` is the
+/// solver's name in the error.
+double positive_option(const std::string& prefix, const std::string& key, const OptionValue& value);
+
 /// Reads "initial_damping", "max_damping" and "min_progress" from options.solver_specific;
 /// `prefix` is the solver's name in error messages. Keys in `ignored` are left for the caller.
 LmSettings read_lm_settings(const SolverOptions& options, const std::string& prefix,
