@@ -18,6 +18,10 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
+Eigen::VectorXd to_vector(const std::vector<double>& v) {
+  return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+}
+
 bool is_switch_guard(const hzd::ClosedLoop& cl, int d, int g) {
   return cl.guard_name(d, g).rfind("switch_to_", 0) == 0;
 }
@@ -547,8 +551,7 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
       hi.push_back(b.second);
       scale.push_back(scale_of(index));
     }
-    auto vec = [](const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())).eval(); };
-    add_set(name, targets, vec(init), vec(lo), vec(hi), vec(scale));
+    add_set(name, targets, to_vector(init), to_vector(lo), to_vector(hi), to_vector(scale));
   };
   const auto unbounded = [](int) { return std::pair<double, double>(-opt::infinity, opt::infinity); };
 
@@ -930,8 +933,7 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
         core->workspace_row_names.push_back(limit.name + "@" + C.phases[static_cast<size_t>(k)].name);
       }
     }
-    auto vec = [](const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())).eval(); };
-    add_constraint("workspace", vec(lo), vec(hi), vec(scale), C.all_dependencies(),
+    add_constraint("workspace", to_vector(lo), to_vector(hi), to_vector(scale), C.all_dependencies(),
                    [rows](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
                      const auto& st = c.cl->state_layout();
                      for (size_t r = 0; r < rows.size(); ++r) {
@@ -960,8 +962,7 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
       hi.push_back(b.upper);
       scale.push_back(sc.coordinate[b.coordinate_index]);
     }
-    auto vec = [](const std::vector<double>& v) { return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size())).eval(); };
-    add_constraint("end_bounds", vec(lo), vec(hi), vec(scale), C.all_dependencies(),
+    add_constraint("end_bounds", to_vector(lo), to_vector(hi), to_vector(scale), C.all_dependencies(),
                    [rows](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
                      const auto& st = c.cl->state_layout();
                      for (size_t r = 0; r < rows.size(); ++r) {

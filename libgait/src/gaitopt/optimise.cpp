@@ -306,9 +306,6 @@ bool snap_onto_domain(const GaitNlp& nlp, Eigen::VectorXd& x, const Eigen::Vecto
   return changed;
 }
 
-// Directions of (q, q̇) (columns, in units of `scale` per entry) along which the first phase's
-// start stays on its domain's constraints to first order: q in the null space of the constraint
-// Jacobian Φ(q) and of the limits it sits at, q̇ in the same space (Φ q̇ = 0).
 // The null space of `rows` (each scaled by `column_scale`), as columns scaled back.
 Eigen::MatrixXd scaled_null_space(const std::vector<Eigen::RowVectorXd>& rows, const Eigen::VectorXd& column_scale) {
   const Eigen::Index n = column_scale.size();
@@ -360,7 +357,8 @@ Eigen::MatrixXd consistent_directions(const GaitNlp& nlp, const Eigen::VectorXd&
 PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, double tolerance, int max_steps) {
   PeriodicRefinement r;
   Eigen::VectorXd x = gait.starts.at(0), end;
-  if (!chained_step(nlp, gait, x, end, nullptr)) {
+  std::vector<Eigen::VectorXd> starts;  // the phase starts of one chained step from x
+  if (!chained_step(nlp, gait, x, end, &starts)) {
     r.message = "one chained step from the first phase's start does not complete";
     return r;
   }
@@ -374,7 +372,7 @@ PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, do
     // Held coordinates sit exactly where the step map puts them (MABEL: the swing B-spring pulley
     // at rest with zero rate, the stance one at its stop at touchdown).
     if (snap_onto_domain(nlp, x, scale)) {
-      if (!chained_step(nlp, gait, x, end, nullptr)) {
+      if (!chained_step(nlp, gait, x, end, &starts)) {
         r.message = "the chained step from the start on its held coordinates does not complete";
         return r;
       }
@@ -405,10 +403,12 @@ PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, do
     bool lowered = false;
     for (double fraction = 1.0; fraction >= 1.0 / 16 && !lowered; fraction /= 2) {
       Eigen::VectorXd trial = x + fraction * dx, trial_end;
-      if (!chained_step(nlp, gait, trial, trial_end, nullptr)) continue;
+      std::vector<Eigen::VectorXd> trial_starts;
+      if (!chained_step(nlp, gait, trial, trial_end, &trial_starts)) continue;
       const Eigen::VectorXd trial_F = trial_end - trial;
       if (!(trial_F.cwiseAbs().maxCoeff() < r.final_error)) continue;
       x = trial;
+      starts = std::move(trial_starts);
       F = trial_F;
       r.final_error = F.cwiseAbs().maxCoeff();
       lowered = true;
@@ -423,9 +423,7 @@ PeriodicRefinement refine_periodic_start(const GaitNlp& nlp, GaitPoint& gait, do
                 " Newton steps";
     return r;
   }
-  std::vector<Eigen::VectorXd> starts;
-  chained_step(nlp, gait, x, end, &starts);
-  gait.starts = starts;
+  gait.starts = std::move(starts);
   return r;
 }
 
