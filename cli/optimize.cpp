@@ -47,8 +47,6 @@ int run(const OptimizeOptions& o) {
   if (!(speed > 0.0)) throw ConfigError("--speed must be > 0 m/s");
   gaitopt::OptimiseOptions options = optimise_options(o.solver, o.max_time, o.max_iterations, o.derivatives);
   options.derivative_test = o.derivative_test;
-  // An unknown solver name is a usage error before any work starts.
-  (void)solvers::make_solver(o.solver.value_or(problem.description.solver.name));
 
   std::ostream& log = o.json ? std::cerr : std::cout;
   gaitopt::GaitPoint start;

@@ -50,7 +50,8 @@ struct Context {
   int rejected_total = 0;
 };
 
-// COBYLA cannot step around a NaN; failing cleanly beats a meaningless result.
+// Where the algorithm cannot step around a NaN (COBYLA anywhere; SLSQP at its start, in a
+// gradient or after too many rejected trial points), failing cleanly beats a meaningless result.
 void stop_on_failure(Context& context, const char* what) {
   if (!context.session.should_stop())
     context.session.record_failure(std::string(what) + " evaluated to NaN or infinity");

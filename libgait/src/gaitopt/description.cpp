@@ -244,15 +244,6 @@ opt::DerivativeMode derivative_mode(TableReader& t, const char* key) {
   t.fail(key, "expected \"exact\", \"forward_difference\" or \"central_difference\", got \"" + mode + "\"");
 }
 
-// The solvers of gait::solvers::solver_names(); libgait does not link the adapters.
-const std::vector<std::string>& solver_names() {
-  static const std::vector<std::string> names = {"ipopt", "nlopt-slsqp", "nlopt-cobyla", "fpsqp", "lm"};
-  return names;
-}
-bool is_solver_name(const std::string& name) {
-  return std::find(solver_names().begin(), solver_names().end(), name) != solver_names().end();
-}
-
 std::map<std::string, opt::OptionValue> solver_option_table(TableReader& t, const std::string& key,
                                                             const toml::node& node) {
   const toml::table* table = node.as_table();
@@ -277,7 +268,7 @@ void read_solver(TableReader& t, SolverSettings& s) {
                       "print_level", "options", "options_by_solver", "feasibility_stages", "feasibility_speed_step",
                       "polish", "finish_with"});
   s.name = t.optional_string("name").value_or("ipopt");
-  if (!is_solver_name(s.name)) t.fail("name", "unknown solver '" + s.name + "' (" + join(solver_names()) + ")");
+  if (!opt::is_solver_name(s.name)) t.fail("name", "unknown solver '" + s.name + "' (" + join(opt::solver_names()) + ")");
   s.tolerance = positive(t, "tolerance", 1e-6);
   s.constraint_tolerance = positive(t, "constraint_tolerance", 1e-7);
   s.max_iterations = positive_integer(t, "max_iterations", 500);
@@ -293,8 +284,8 @@ void read_solver(TableReader& t, SolverSettings& s) {
     if (!table) t.fail("options_by_solver", "expected a table of solver names, each with a table of options");
     for (auto&& [key, value] : *table) {
       const std::string solver(key.str());
-      if (!is_solver_name(solver))
-        t.fail("options_by_solver", "unknown solver '" + solver + "' (" + join(solver_names()) + ")");
+      if (!opt::is_solver_name(solver))
+        t.fail("options_by_solver", "unknown solver '" + solver + "' (" + join(opt::solver_names()) + ")");
       if (solver == s.name) t.fail("options_by_solver", "'" + solver + "' is the solver `name`: its options go in 'options'");
       s.options_by_solver[solver] = solver_option_table(t, "options_by_solver." + solver, value);
     }
@@ -322,7 +313,7 @@ void read_solver(TableReader& t, SolverSettings& s) {
   s.feasibility_speed_step = positive(t, "feasibility_speed_step", 0.05);
   s.polish = t.optional_boolean("polish").value_or(false);
   if (const auto finish = t.optional_string("finish_with")) {
-    if (!is_solver_name(*finish) || *finish == "lm")
+    if (!opt::is_solver_name(*finish) || *finish == "lm")
       t.fail("finish_with", "expected a solver that minimises the cost (ipopt, nlopt-slsqp, nlopt-cobyla, fpsqp), got '" +
                                 *finish + "'");
     s.finish_with = *finish;

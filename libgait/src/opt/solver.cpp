@@ -1,5 +1,7 @@
 #include "gait/opt/solver.hpp"
 
+#include <algorithm>
+
 namespace gait::opt {
 
 std::string_view to_string(SolveStatus status) {
@@ -15,6 +17,15 @@ std::string_view to_string(SolveStatus status) {
     case SolveStatus::other: return "other";
   }
   return "other";
+}
+
+const std::vector<std::string>& solver_names() {
+  static const std::vector<std::string> names = {"ipopt", "nlopt-slsqp", "nlopt-cobyla", "fpsqp", "lm"};
+  return names;
+}
+
+bool is_solver_name(const std::string& name) {
+  return std::find(solver_names().begin(), solver_names().end(), name) != solver_names().end();
 }
 
 ExitCode exit_code(const SolveResult& result) {

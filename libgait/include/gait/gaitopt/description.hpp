@@ -116,7 +116,7 @@ struct ScalingSettings {
 };
 
 struct SolverSettings {
-  std::string name = "ipopt";  ///< a name of gait::solvers::solver_names()
+  std::string name = "ipopt";  ///< a name of gait::opt::solver_names()
   double tolerance = 1e-6;
   double constraint_tolerance = 1e-7;
   int max_iterations = 500;

@@ -106,6 +106,12 @@ struct SolveResult {
 /// without an exception (a NaN the solver could not recover from).
 ExitCode exit_code(const SolveResult& result);
 
+/// The names gait::solvers::make_solver accepts, primary solver first. The list lives here, beside
+/// the Solver interface, so that problem files (libgait) and the CLI check against the same names
+/// although libgait does not link the Ipopt and NLopt adapters.
+const std::vector<std::string>& solver_names();
+bool is_solver_name(const std::string& name);
+
 /// A nonlinear-programming solver. `solve` does not modify the problem; it throws ConfigError for
 /// unusable options and otherwise reports every outcome, failures included, in the result.
 class Solver {

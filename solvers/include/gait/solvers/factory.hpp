@@ -14,8 +14,8 @@
 
 namespace gait::solvers {
 
-/// The names make_solver accepts, primary solver first.
-inline std::vector<std::string> solver_names() { return {"ipopt", "nlopt-slsqp", "nlopt-cobyla", "fpsqp", "lm"}; }
+/// The names make_solver accepts, primary solver first (one list, gait::opt::solver_names()).
+inline std::vector<std::string> solver_names() { return opt::solver_names(); }
 
 /// A new solver: "ipopt" (IpoptSolver), "nlopt-slsqp" or "nlopt-cobyla" (NloptSolver), "fpsqp"
 /// (opt::FeasiblePathSqpSolver), "lm" (opt::LevenbergMarquardtSolver, feasibility only).
