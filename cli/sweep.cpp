@@ -31,6 +31,7 @@
 #include "gait/gaitopt/design.hpp"
 #include "gait/gaitopt/optimise.hpp"
 #include "gait/io/gait_library.hpp"
+#include "gait/io/hdf5.hpp"
 #include "gait/solvers/factory.hpp"
 
 extern char** environ;
@@ -51,6 +52,7 @@ struct SweepOptions {
   std::optional<double> max_time;
   std::optional<int> max_iterations;
   std::string derivatives;
+  std::string init;  ///< gait table the first solve (of each block) starts from
   bool quiet = false;
   bool worker = false;  ///< started by another sweep's --jobs: per-speed lines only, no summary
 };
@@ -215,9 +217,9 @@ io::GaitLibrary empty_library(const gaitopt::OptimisationProblem& problem) {
 // Solves `speeds` in this process. The first solve is at the speed closest to the problem's own
 // target speed (where its initial guess is meant to work); the sweep then walks up and down the
 // grid from there, each solve warm-started from the nearest converged speed on its way back to
-// the first one (the initial guess while there is none).
+// the first one (`init`, or the initial guess when that is null, while there is none).
 io::GaitLibrary sweep_here(const gaitopt::OptimisationProblem& problem, const std::vector<double>& speeds,
-                           const SweepOptions& o) {
+                           const gaitopt::GaitPoint* init, const SweepOptions& o) {
   std::size_t seed = 0;
   for (std::size_t i = 1; i < speeds.size(); ++i)
     if (std::abs(speeds[i] - problem.description.speed) < std::abs(speeds[seed] - problem.description.speed)) seed = i;
@@ -225,7 +227,7 @@ io::GaitLibrary sweep_here(const gaitopt::OptimisationProblem& problem, const st
 
   const auto run = [&](std::size_t i, const std::optional<std::size_t>& from) {
     if (interrupt_flag().load()) return;
-    const gaitopt::GaitPoint* warm = from ? &outcomes[*from]->point : nullptr;
+    const gaitopt::GaitPoint* warm = from ? &outcomes[*from]->point : init;
     const auto started = std::chrono::steady_clock::now();
     outcomes[i] = solve_speed(problem, speeds[i], warm, o);
     const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
@@ -235,7 +237,9 @@ io::GaitLibrary sweep_here(const gaitopt::OptimisationProblem& problem, const st
     line.precision(3);
     line << "sweep: " << speed_text(speeds[i]) << " m/s: "
          << (r.accepted ? "accepted" : "FAILED " + r.failure.status) << " in " << std::fixed << seconds << " s, "
-         << (from ? "warm start from " + speed_text(speeds[*from]) + " m/s" : std::string("initial guess"));
+         << (from   ? "warm start from " + speed_text(speeds[*from]) + " m/s"
+             : init ? "start from " + o.init
+                    : std::string("initial guess"));
     if (!r.accepted) line << ": " << r.failure.reason;
     std::cout << line.str() << "\n" << std::flush;
   };
@@ -302,6 +306,7 @@ io::GaitLibrary sweep_in_workers(const gaitopt::OptimisationProblem& problem,
     if (o.max_time) args.insert(args.end(), {"--max-time", exact_text(*o.max_time)});
     if (o.max_iterations) args.insert(args.end(), {"--max-iterations", std::to_string(*o.max_iterations)});
     if (!o.derivatives.empty()) args.insert(args.end(), {"--derivatives", o.derivatives});
+    if (!o.init.empty()) args.insert(args.end(), {"--init", o.init});
     if (o.quiet) args.push_back("--quiet");
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
@@ -355,6 +360,9 @@ int run_sweep(const SweepOptions& o) {
   // Load before spawning: a bad problem file is reported once, with its own exit code.
   const gaitopt::OptimisationProblem problem = gaitopt::load_optimisation_problem(o.problem);
   const std::unique_ptr<opt::Solver> solver_check = solvers::make_solver(o.solver.value_or(problem.description.solver.name));
+  // Read here, before any worker starts: a bad table is one error with its own exit code.
+  std::optional<gaitopt::GaitPoint> init;
+  if (!o.init.empty()) init = gaitopt::gait_from_table(io::read_gait_table(o.init), *problem.closed_loop);
   const fs::path output_dir = fs::path(o.output).has_parent_path() ? fs::path(o.output).parent_path() : fs::path(".");
   if (!fs::is_directory(output_dir))
     throw OutputError(ExitCode::cant_create, "cannot create '" + o.output + "': no directory '" + output_dir.string() + "'");
@@ -368,7 +376,7 @@ int run_sweep(const SweepOptions& o) {
   InterruptGuard guard;
   io::GaitLibrary library;
   if (jobs == 1) {
-    library = sweep_here(problem, speeds, o);
+    library = sweep_here(problem, speeds, init ? &*init : nullptr, o);
   } else {
     std::vector<std::vector<double>> blocks(jobs);
     for (std::size_t j = 0; j < jobs; ++j)
@@ -412,6 +420,8 @@ void register_sweep(CLI::App& app, Commands& commands) {
   sub->add_option("--max-iterations", options->max_iterations, "Iteration limit per speed (NLopt: evaluations)");
   sub->add_option("--derivatives", options->derivatives, "exact (default), forward or central finite differences")
       ->check(CLI::IsMember({"exact", "forward", "central"}));
+  sub->add_option("--init", options->init,
+                  "Start the first solve (of each block) from this gait table instead of the initial guess");
   sub->add_flag("-q,--quiet", options->quiet, "Only the final summary");
   sub->add_flag("--worker", options->worker, "Internal: run as a worker of --jobs")->group("");
   sub->footer(

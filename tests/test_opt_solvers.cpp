@@ -562,6 +562,43 @@ TEST(FeasiblePathSqp, EveryIterateIsFeasibleAndTheOptimumIsReached) {
   }
 }
 
+// The circle of HS7, counting its Jacobian evaluations.
+class CountedHs7Circle : public Hs7Circle {
+ public:
+  explicit CountedHs7Circle(std::shared_ptr<int> jacobians) : jacobians_(std::move(jacobians)) {}
+  void jacobian_block(const VariableValues& v, const std::string& set, Eigen::Ref<Eigen::VectorXd> j) const override {
+    ++*jacobians_;
+    Hs7Circle::jacobian_block(v, set, j);
+  }
+
+ private:
+  std::shared_ptr<int> jacobians_;
+};
+
+// A trial step leaves a second-order violation; simplified Newton through the iterate's Jacobian
+// removes it without new Jacobians, so the same optimum costs fewer of them than with the
+// Levenberg–Marquardt restoration alone (max_correction_steps = 0).
+TEST(FeasiblePathSqp, CorrectionsThroughTheIteratesJacobianSaveJacobians) {
+  int jacobians_with[2] = {0, 0};
+  for (const int corrections : {0, 6}) {
+    auto count = std::make_shared<int>(0);
+    Problem problem;
+    problem.add_variable_set(VariableSet("x", Eigen::Vector2d(2.0, 2.0)));
+    problem.add_constraint_set(std::make_shared<CountedHs7Circle>(count));
+    problem.add_cost_term(std::make_shared<Hs7Cost>());
+    std::vector<double> violations;
+    SolverOptions options = quiet();
+    options.solver_specific = {{"max_correction_steps", corrections}};
+    options.progress = [&](const gait::opt::IterationProgress& p) { violations.push_back(p.constraint_violation); };
+    const SolveResult result = solve_with("fpsqp", problem, options);
+    ASSERT_EQ(result.status, SolveStatus::converged) << result.solver_status;
+    EXPECT_NEAR(result.objective(), -std::sqrt(3.0), 1e-6);
+    for (size_t k = 0; k < violations.size(); ++k) EXPECT_LE(violations[k], options.constraint_tolerance) << "iteration " << k;
+    jacobians_with[corrections > 0] = *count;
+  }
+  EXPECT_LT(jacobians_with[1], jacobians_with[0]) << "Jacobians without corrections " << jacobians_with[0] << ", with " << jacobians_with[1];
+}
+
 TEST(FeasiblePathSqp, InfeasibleStartsAndBadOptionsAreReported) {
   Hs71Options hs;
   hs.sphere_radius_squared = 120.0;  // outside the box: no feasible point
@@ -574,6 +611,8 @@ TEST(FeasiblePathSqp, InfeasibleStartsAndBadOptionsAreReported) {
   options.solver_specific = {{"initial_trust_radius", 10.0}};  // above max_trust_radius
   EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
   options.solver_specific = {{"max_restoration_iterations", 2.5}};
+  EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"max_correction_steps", -1}};
   EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
   options.solver_specific = {{"initial_damping", 1e-3}, {"activity", 1e-7}};  // lm and own options together
   EXPECT_EQ(solve_with("fpsqp", hs71(), options).status, SolveStatus::converged);

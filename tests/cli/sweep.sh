@@ -2,7 +2,7 @@
 # gait sweep on RABBIT walking over three speeds: every speed is either an accepted gait or a
 # recorded failure (exit 0 only when none failed), shards 1/2 + 2/2 merged cover exactly the
 # unsharded run's speeds, --jobs 2 (worker processes) covers them too and leaves no temporary
-# files, and bad options, missing input and uncreatable output give their exit codes.
+# files, --init starts the first solve of each block from a given table, and bad options, missing input and uncreatable output give their exit codes.
 # The solves are capped at one Ipopt iteration so that the test takes seconds: what it checks is
 # the sweep's bookkeeping, not the optimiser's convergence (tests/test_gaitopt_* do that).
 set -u
@@ -105,6 +105,17 @@ if [ -n "$victim" ] && grep -q "killed by signal 9" "$work/killed.err"; then
 else
   echo "note: the worker finished before it could be killed; worker failure not exercised"
 fi
+
+# --- --init: the first solve of each block starts from a given gait table
+run 0,1 "a table to start from" "$gait" optimize "$problem" --max-iterations 0 -o "$work/start.h5"
+[ -f "$work/start.h5" ] || fail "gait optimize wrote no table to start from"
+run 0,1 "--init" "$gait" sweep "$problem" --speeds 0.5,0.55 --init "$work/start.h5" -o "$work/init.h5" "${limits[@]}"
+grep -q "^sweep: 0.5 m/s: .*start from $work/start.h5" "$work/out" || fail "--init not used first: $(cat "$work/out")"
+run 0,1 "--init with --jobs 2" "$gait" sweep "$problem" --speeds 0.5,0.55 --init "$work/start.h5" --jobs 2 \
+  -o "$work/init2.h5" "${limits[@]}"
+[ "$(grep -c "start from $work/start.h5" "$work/out")" -eq 2 ] || fail "--init not passed to both workers: $(cat "$work/out")"
+run 66 "missing --init table" "$gait" sweep "$problem" --speeds 0.5 --init "$work/nope.h5" --jobs 2 -o "$work/x.h5"
+grep -q "worker" "$work/out" "$work/err" && fail "a missing --init table reached the workers: $(cat "$work/out" "$work/err")"
 
 # --- errors
 run 78 "bad grid" "$gait" sweep "$problem" --speeds 0.5:0.4:0.1 -o "$work/x.h5"

@@ -23,17 +23,25 @@ struct Settings {
   double activity = 1e-6;
   double acceptable_tolerance = 1e-3;
   int max_restoration_iterations = 8;
+  int max_correction_steps = 6;
   detail::LmSettings lm;
 };
 
-const std::vector<std::string> kOwnKeys = {"initial_trust_radius", "min_trust_radius",     "max_trust_radius",
-                                           "activity",             "acceptable_tolerance", "max_restoration_iterations"};
+const std::vector<std::string> kOwnKeys = {"initial_trust_radius",       "min_trust_radius",    "max_trust_radius",
+                                           "activity",                   "acceptable_tolerance",
+                                           "max_restoration_iterations", "max_correction_steps"};
 
 Settings read_settings(const SolverOptions& options) {
   Settings s;
   s.lm = detail::read_lm_settings(options, "fpsqp", kOwnKeys);
   for (const auto& [key, value] : options.solver_specific) {
     if (std::find(kOwnKeys.begin(), kOwnKeys.end(), key) == kOwnKeys.end()) continue;
+    if (key == "max_correction_steps") {
+      const int* steps = std::get_if<int>(&value);
+      if (steps == nullptr || *steps < 0) throw ConfigError("fpsqp: 'max_correction_steps' takes an integer >= 0");
+      s.max_correction_steps = *steps;
+      continue;
+    }
     const double number = detail::positive_option("fpsqp", key, value);
     if (key == "initial_trust_radius") s.initial_trust_radius = number;
     if (key == "min_trust_radius") s.min_trust_radius = number;
@@ -292,8 +300,16 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
       if (unmeasurable && ++round_off_steps > kMaxRoundOffSteps)
         return stalled("the model's decrease is at the cost's round-off");
       Eigen::VectorXd trial = z + d;
-      const detail::Restoration restored = detail::restore_feasibility(
-          session, trial, settings.lm, tol, settings.max_restoration_iterations, false);
+      // A step inside the trust region leaves a violation of order ‖d‖², which simplified Newton
+      // through this iterate's Jacobian removes at the price of a few constraint evaluations;
+      // Levenberg–Marquardt, a Jacobian per iteration, is the fallback.
+      detail::Restoration restored;
+      restored.outcome = detail::RestorationOutcome::stalled;
+      if (settings.max_correction_steps > 0)
+        restored = detail::restore_with_fixed_jacobian(session, trial, J, tol, settings.max_correction_steps);
+      if (restored.outcome == detail::RestorationOutcome::stalled ||
+          restored.outcome == detail::RestorationOutcome::iteration_limit)
+        restored = detail::restore_feasibility(session, trial, settings.lm, tol, settings.max_restoration_iterations, false);
       if (restored.outcome == detail::RestorationOutcome::stopped)
         return finish(stopped_status(), "stopped at a feasible iterate", iteration);
       if (session.stop_reason() == SolveSession::StopReason::evaluation_error)

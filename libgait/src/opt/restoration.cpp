@@ -179,4 +179,72 @@ Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const
   }
 }
 
+Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& z, const Eigen::MatrixXd& J,
+                                        double tolerance, int max_steps) {
+  const Eigen::Index n = session.num_variables(), m = session.num_constraints();
+  const Eigen::VectorXd &lower = session.z_lower(), &upper = session.z_upper();
+  const Eigen::VectorXd &g_lower = session.g_lower(), &g_upper = session.g_upper();
+  Restoration result;
+  Eigen::VectorXd g(m), v(m), active(m);
+  auto finish = [&](RestorationOutcome outcome, const std::string& why, int steps) {
+    result.outcome = outcome;
+    result.message = why;
+    result.iterations = steps;
+    result.violation = m > 0 ? v.cwiseAbs().maxCoeff() : 0.0;
+    return result;
+  };
+  z = z.cwiseMax(lower).cwiseMin(upper);
+  if (!session.constraints(z.data(), g.data())) {
+    v.setConstant(m, std::nan(""));
+    return finish(RestorationOutcome::evaluation_error, "the constraints cannot be evaluated at the trial point", 0);
+  }
+  scaled_violation(g, g_lower, g_upper, v, &active);
+  Eigen::VectorXd trial(n), g_trial(m), v_trial(m), active_trial(m);
+  for (int step = 0;; ++step) {
+    const double largest = m > 0 ? v.cwiseAbs().maxCoeff() : 0.0;
+    if (largest <= tolerance)
+      return finish(RestorationOutcome::feasible, "feasible: largest scaled violation " + scientific(largest), step);
+    if (session.should_stop()) {
+      const bool time = session.stop_reason() == SolveSession::StopReason::time_limit;
+      return finish(RestorationOutcome::stopped, time ? "time limit" : "stop requested", step);
+    }
+    if (step >= max_steps) return finish(RestorationOutcome::iteration_limit, "step limit", step);
+    // Rows to correct: every equality (held at its value) and every violated inequality.
+    std::vector<Eigen::Index> rows;
+    for (Eigen::Index i = 0; i < m; ++i)
+      if (g_lower[i] == g_upper[i] || active[i] != 0.0) rows.push_back(i);
+    Eigen::MatrixXd A(static_cast<Eigen::Index>(rows.size()), n);
+    Eigen::VectorXd r(A.rows());
+    for (Eigen::Index k = 0; k < A.rows(); ++k) {
+      A.row(k) = J.row(rows[static_cast<size_t>(k)]);
+      r[k] = v[rows[static_cast<size_t>(k)]];
+    }
+    // Variables the correction would push through a bound are held there instead (one pass).
+    Eigen::VectorXd correction = A.completeOrthogonalDecomposition().solve(-r);
+    bool held = false;
+    for (Eigen::Index j = 0; j < n; ++j)
+      if (z[j] + correction[j] > upper[j] || z[j] + correction[j] < lower[j]) {
+        A.col(j).setZero();
+        held = true;
+      }
+    if (held) correction = A.completeOrthogonalDecomposition().solve(-r);
+    trial = (z + correction).cwiseMax(lower).cwiseMin(upper);
+    if (!session.constraints(trial.data(), g_trial.data())) {
+      if (session.stop_reason() == SolveSession::StopReason::evaluation_error)
+        return finish(RestorationOutcome::evaluation_error, "evaluation failed at a corrected point", step);
+      return finish(RestorationOutcome::stalled, "a corrected point does not simulate", step);
+    }
+    scaled_violation(g_trial, g_lower, g_upper, v_trial, &active_trial);
+    if (!(v_trial.cwiseAbs().maxCoeff() <= 0.5 * largest))
+      return finish(RestorationOutcome::stalled,
+                    "stalled: a correction through the fixed Jacobian left the violation at " +
+                        scientific(v_trial.cwiseAbs().maxCoeff()) + " from " + scientific(largest),
+                    step);
+    z = trial;
+    g = g_trial;
+    v = v_trial;
+    active = active_trial;
+  }
+}
+
 }  // namespace gait::opt::detail

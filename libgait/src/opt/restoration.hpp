@@ -46,6 +46,15 @@ void scaled_violation(const Eigen::VectorXd& g, const Eigen::VectorXd& lower, co
 Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const LmSettings& settings,
                                 double tolerance, int max_iterations, bool report, int first_iteration = 0);
 
+/// Simplified Newton from a trial point near a feasible one: minimum-norm corrections through a
+/// fixed Jacobian `J` (all rows, solver scaling; typically the last iterate's), one constraint
+/// evaluation and no new Jacobian per step. Each step corrects the violated rows and every
+/// equality row; it must halve the largest violation, otherwise the outcome is `stalled` with z
+/// at the best point reached (the caller then falls back to restore_feasibility). `iterations`
+/// counts the steps; evaluation_error when z cannot be evaluated (z unchanged).
+Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& z, const Eigen::MatrixXd& J,
+                                        double tolerance, int max_steps);
+
 std::string scientific(double value);
 
 }  // namespace gait::opt::detail
