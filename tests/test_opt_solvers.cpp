@@ -599,6 +599,33 @@ TEST(FeasiblePathSqp, CorrectionsThroughTheIteratesJacobianSaveJacobians) {
   EXPECT_LT(jacobians_with[1], jacobians_with[0]) << "Jacobians without corrections " << jacobians_with[0] << ", with " << jacobians_with[1];
 }
 
+// With the reduced Hessian differenced at every iteration the method is a trust-region Newton
+// method: on Rosenbrock (free, and with its optimum on the disc boundary) it needs fewer
+// iterations than with BFGS alone, and on HS71 and HS7 (curved constraints, so the Lagrangian's
+// Hessian differs from the cost's) it reaches the same optima.
+TEST(FeasiblePathSqp, DifferencedReducedHessianNeedsFewerIterationsThanBfgs) {
+  for (const bool with_disc : {false, true}) {
+    int iterations[2] = {0, 0};
+    for (const int refresh : {0, 1}) {
+      SolverOptions options = quiet();
+      options.solver_specific = {{"hessian_refresh", refresh}};
+      const SolveResult result = solve_with("fpsqp", rosenbrock(with_disc), options);
+      ASSERT_TRUE(result.succeeded()) << result.solver_status;
+      EXPECT_LT((result.final_point.variables("x") - Eigen::Vector2d(1, 1)).norm(), 1e-4);
+      iterations[refresh] = result.iterations;
+    }
+    EXPECT_LT(iterations[1], iterations[0]) << (with_disc ? "disc" : "free") << ": BFGS " << iterations[0] << ", differenced " << iterations[1];
+  }
+  SolverOptions options = quiet();
+  options.solver_specific = {{"hessian_refresh", 1}};
+  const SolveResult hs71_result = solve_with("fpsqp", hs71(), options);
+  ASSERT_EQ(hs71_result.status, SolveStatus::converged) << hs71_result.solver_status;
+  EXPECT_NEAR(hs71_result.objective(), hs71_optimum, 1e-6);
+  const SolveResult hs7_result = solve_with("fpsqp", hs7(), options);
+  ASSERT_EQ(hs7_result.status, SolveStatus::converged) << hs7_result.solver_status;
+  EXPECT_NEAR(hs7_result.objective(), -std::sqrt(3.0), 1e-6);
+}
+
 TEST(FeasiblePathSqp, InfeasibleStartsAndBadOptionsAreReported) {
   Hs71Options hs;
   hs.sphere_radius_squared = 120.0;  // outside the box: no feasible point
@@ -613,6 +640,10 @@ TEST(FeasiblePathSqp, InfeasibleStartsAndBadOptionsAreReported) {
   options.solver_specific = {{"max_restoration_iterations", 2.5}};
   EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
   options.solver_specific = {{"max_correction_steps", -1}};
+  EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"hessian_refresh", 1.5}};
+  EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"hessian_step", 0.0}};
   EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
   options.solver_specific = {{"initial_damping", 1e-3}, {"activity", 1e-7}};  // lm and own options together
   EXPECT_EQ(solve_with("fpsqp", hs71(), options).status, SolveStatus::converged);

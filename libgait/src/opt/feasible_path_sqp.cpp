@@ -24,22 +24,25 @@ struct Settings {
   double acceptable_tolerance = 1e-3;
   int max_restoration_iterations = 8;
   int max_correction_steps = 6;
+  int hessian_refresh = 0;  // iterations between difference refreshes of the reduced Hessian; 0: never
+  double hessian_step = 1e-3;
   detail::LmSettings lm;
 };
 
 const std::vector<std::string> kOwnKeys = {"initial_trust_radius",       "min_trust_radius",    "max_trust_radius",
                                            "activity",                   "acceptable_tolerance",
-                                           "max_restoration_iterations", "max_correction_steps"};
+                                           "max_restoration_iterations", "max_correction_steps",
+                                           "hessian_refresh",            "hessian_step"};
 
 Settings read_settings(const SolverOptions& options) {
   Settings s;
   s.lm = detail::read_lm_settings(options, "fpsqp", kOwnKeys);
   for (const auto& [key, value] : options.solver_specific) {
     if (std::find(kOwnKeys.begin(), kOwnKeys.end(), key) == kOwnKeys.end()) continue;
-    if (key == "max_correction_steps") {
-      const int* steps = std::get_if<int>(&value);
-      if (steps == nullptr || *steps < 0) throw ConfigError("fpsqp: 'max_correction_steps' takes an integer >= 0");
-      s.max_correction_steps = *steps;
+    if (key == "max_correction_steps" || key == "hessian_refresh") {
+      const int* count = std::get_if<int>(&value);
+      if (count == nullptr || *count < 0) throw ConfigError("fpsqp: '" + key + "' takes an integer >= 0");
+      (key == "hessian_refresh" ? s.hessian_refresh : s.max_correction_steps) = *count;
       continue;
     }
     const double number = detail::positive_option("fpsqp", key, value);
@@ -48,6 +51,7 @@ Settings read_settings(const SolverOptions& options) {
     if (key == "max_trust_radius") s.max_trust_radius = number;
     if (key == "activity") s.activity = number;
     if (key == "acceptable_tolerance") s.acceptable_tolerance = number;
+    if (key == "hessian_step") s.hessian_step = number;
     if (key == "max_restoration_iterations") {
       if (std::get_if<int>(&value) == nullptr) throw ConfigError("fpsqp: 'max_restoration_iterations' takes an integer");
       s.max_restoration_iterations = static_cast<int>(number);
@@ -100,6 +104,84 @@ Step solve_qp(const Eigen::MatrixXd& A, const Eigen::VectorXd& r, const Eigen::V
     step.d += Z * reduced.ldlt().solve(-(Z.transpose() * (gradient + B * range_step)));
   }
   return step;
+}
+
+// The working set's rows as a matrix A (constraint rows of J, unit rows for bounds).
+Eigen::MatrixXd working_matrix(const std::vector<WorkingRow>& working, const Eigen::MatrixXd& J) {
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(working.size()), J.cols());
+  for (size_t k = 0; k < working.size(); ++k) {
+    const auto row = static_cast<Eigen::Index>(k);
+    if (working[k].bound)
+      A(row, working[k].index) = 1.0;
+    else
+      A.row(row) = J.row(working[k].index);
+  }
+  return A;
+}
+
+void dense_jacobian(const std::vector<JacobianEntry>& structure, const Eigen::VectorXd& values, Eigen::MatrixXd& J) {
+  J.setZero();
+  for (size_t k = 0; k < structure.size(); ++k) J(structure[k].row, structure[k].col) = values[static_cast<Eigen::Index>(k)];
+}
+
+enum class Refresh { done, skipped, failed };
+
+// Replaces the block of B on the null space Z of the working set by forward differences of the
+// Lagrangian's gradient along Z's columns (one gradient and Jacobian per column, multipliers held),
+// eigenvalues made positive by their absolute values. BFGS builds this curvature one step at a
+// time; on a simulation-based NLP with a 30-dimensional null space that takes far more iterations
+// than the 30 Jacobians of one refresh. `skipped` when a perturbed point does not evaluate or the
+// time runs out, `failed` on an evaluation error that ends the solve.
+Refresh refresh_reduced_hessian(SolveSession& session, const Eigen::VectorXd& z, const Eigen::VectorXd& gradient,
+                                const Eigen::MatrixXd& J, const std::vector<WorkingRow>& working, double h,
+                                Eigen::MatrixXd& B) {
+  const Eigen::Index n = z.size(), m = J.rows();
+  const Eigen::MatrixXd A = working_matrix(working, J);
+  Eigen::MatrixXd Z;
+  Eigen::VectorXd row_multipliers = Eigen::VectorXd::Zero(m);
+  if (A.rows() == 0) {
+    Z = Eigen::MatrixXd::Identity(n, n);
+  } else {
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeThinU | Eigen::ComputeFullV);
+    const Eigen::VectorXd& sigma = svd.singularValues();
+    Eigen::Index rank = 0;
+    while (rank < sigma.size() && sigma[rank] > 1e-10 * sigma[0]) ++rank;
+    Z = svd.matrixV().rightCols(n - rank);
+    const Eigen::VectorXd nu = -(svd.matrixU().leftCols(rank) *
+                                 (sigma.head(rank).cwiseInverse().asDiagonal() *
+                                  (svd.matrixV().leftCols(rank).transpose() * gradient)));
+    for (size_t k = 0; k < working.size(); ++k)
+      if (!working[k].bound) row_multipliers[working[k].index] += nu[static_cast<Eigen::Index>(k)];
+  }
+  if (Z.cols() == 0) return Refresh::skipped;
+  const Eigen::VectorXd &lower = session.z_lower(), &upper = session.z_upper();
+  const auto& structure = session.jacobian_structure();
+  const Eigen::VectorXd lagrangian_gradient = gradient + J.transpose() * row_multipliers;
+  Eigen::MatrixXd HZ(n, Z.cols()), Jk(m, n);
+  Eigen::VectorXd gk(n), values(static_cast<Eigen::Index>(structure.size()));
+  for (Eigen::Index k = 0; k < Z.cols(); ++k) {
+    if (session.should_stop()) return session.stop_reason() == SolveSession::StopReason::evaluation_error ? Refresh::failed : Refresh::skipped;
+    // Backwards where the forward point would leave the box.
+    Eigen::VectorXd zk = z + h * Z.col(k);
+    double signed_h = h;
+    if ((zk.array() > upper.array()).any() || (zk.array() < lower.array()).any()) {
+      zk = z - h * Z.col(k);
+      signed_h = -h;
+    }
+    if (!session.gradient(zk.data(), gk.data()) || !session.jacobian_values(zk.data(), values.data()))
+      return session.stop_reason() == SolveSession::StopReason::evaluation_error ? Refresh::failed : Refresh::skipped;
+    dense_jacobian(structure, values, Jk);
+    HZ.col(k) = (gk + Jk.transpose() * row_multipliers - lagrangian_gradient) / signed_h;
+  }
+  const Eigen::MatrixXd reduced = Z.transpose() * HZ;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(0.5 * (reduced + reduced.transpose()));
+  Eigen::VectorXd curvature = eigen.eigenvalues().cwiseAbs();
+  const double floor = std::max(1e-8 * curvature.maxCoeff(), 1e-12);
+  curvature = curvature.cwiseMax(floor);
+  const Eigen::MatrixXd positive = eigen.eigenvectors() * curvature.asDiagonal() * eigen.eigenvectors().transpose();
+  B += Z * (positive - Z.transpose() * B * Z) * Z.transpose();
+  B = 0.5 * (B + B.transpose()).eval();
+  return Refresh::done;
 }
 
 }  // namespace
@@ -155,8 +237,7 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
         !session.constraints(z.data(), g.data()) || !session.jacobian_values(z.data(), values.data()))
       return finish(SolveStatus::evaluation_error,
                     "the cost, constraints or derivatives evaluated to NaN or infinity at an iterate", iteration);
-    J.setZero();
-    for (size_t k = 0; k < structure.size(); ++k) J(structure[k].row, structure[k].col) = values[static_cast<Eigen::Index>(k)];
+    dense_jacobian(structure, values, J);
     Eigen::VectorXd v;
     detail::scaled_violation(g, g_lower, g_upper, v);
     session.report_iteration(iteration, f, m > 0 ? v.cwiseAbs().maxCoeff() : 0.0);
@@ -198,6 +279,9 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
       else if (z[j] <= lower[j] + room)
         working.push_back({j, true, -1});
     }
+    if (settings.hessian_refresh > 0 && iteration % settings.hessian_refresh == 0 &&
+        refresh_reduced_hessian(session, z, gradient, J, working, settings.hessian_step, B) == Refresh::failed)
+      return finish(SolveStatus::evaluation_error, "evaluation failed while differencing the Hessian", iteration);
     // Active-set passes on the quadratic model: a row whose multiplier says the cost wants to
     // leave it is dropped (the most wrong one per pass); rows and bounds that the step would
     // cross are added, with the step ending on them.
@@ -205,17 +289,12 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
     bool at_working_set = true;  // every working row holds at z (none added as blocking)
     for (int pass = 0;; ++pass) {
       const auto a = static_cast<Eigen::Index>(working.size());
-      Eigen::MatrixXd A = Eigen::MatrixXd::Zero(a, n);
-      Eigen::VectorXd r = Eigen::VectorXd::Zero(a);
+      const Eigen::MatrixXd A = working_matrix(working, J);
+      Eigen::VectorXd r(a);
       for (Eigen::Index k = 0; k < a; ++k) {
         const WorkingRow& w = working[static_cast<size_t>(k)];
-        if (w.bound) {
-          A(k, w.index) = 1.0;
-          r[k] = z[w.index] - (w.side > 0 ? upper[w.index] : lower[w.index]);
-        } else {
-          A.row(k) = J.row(w.index);
-          r[k] = g[w.index] - (w.side >= 0 ? g_upper[w.index] : g_lower[w.index]);
-        }
+        r[k] = w.bound ? z[w.index] - (w.side > 0 ? upper[w.index] : lower[w.index])
+                       : g[w.index] - (w.side >= 0 ? g_upper[w.index] : g_lower[w.index]);
       }
       at_working_set = r.size() == 0 || r.cwiseAbs().maxCoeff() <= settings.activity;
       // Rows that already hold get a tangent step: pulling them the last tolerance-sized bit onto
