@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -77,6 +78,13 @@ struct Step {
   double stationarity = 0.0;    // ‖∇f + Aᵀν‖∞
 };
 
+// The step of the quadratic model for one trust radius, with the working set it ended on.
+struct ModelStep {
+  Step qp;
+  std::vector<WorkingRow> working;
+  bool at_working_set = true;  // every working row holds at z (none added as blocking)
+};
+
 // The null-space solution of min ∇f·d + ½dᵀBd s.t. A d = −r, and the least-squares multipliers.
 Step solve_qp(const Eigen::MatrixXd& A, const Eigen::VectorXd& r, const Eigen::VectorXd& gradient,
               const Eigen::MatrixXd& B) {
@@ -100,8 +108,15 @@ Step solve_qp(const Eigen::MatrixXd& A, const Eigen::VectorXd& r, const Eigen::V
   const Eigen::VectorXd range_step = -(Vr * (inverse_sigma.asDiagonal() * (Ur.transpose() * r)));
   step.d = range_step;
   if (Z.cols() > 0) {
+    // B is positive definite on the null space it was refreshed on, but a working set changed by
+    // the active-set passes has another null space, on which B's cross terms can make the reduced
+    // matrix indefinite and the step uphill: its eigenvalues are made positive here.
     const Eigen::MatrixXd reduced = Z.transpose() * B * Z;
-    step.d += Z * reduced.ldlt().solve(-(Z.transpose() * (gradient + B * range_step)));
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(0.5 * (reduced + reduced.transpose()));
+    Eigen::VectorXd curvature = eigen.eigenvalues().cwiseAbs();
+    curvature = curvature.cwiseMax(std::max(1e-12, 1e-10 * curvature.maxCoeff()));
+    const Eigen::VectorXd reduced_gradient = eigen.eigenvectors().transpose() * (Z.transpose() * (gradient + B * range_step));
+    step.d += Z * (eigen.eigenvectors() * (-reduced_gradient.cwiseQuotient(curvature)));
   }
   return step;
 }
@@ -180,7 +195,12 @@ Refresh refresh_reduced_hessian(SolveSession& session, const Eigen::VectorXd& z,
   curvature = curvature.cwiseMax(floor);
   const Eigen::MatrixXd positive = eigen.eigenvectors() * curvature.asDiagonal() * eigen.eigenvectors().transpose();
   B += Z * (positive - Z.transpose() * B * Z) * Z.transpose();
-  B = 0.5 * (B + B.transpose()).eval();
+  // The new block and the old cross terms need not make a positive definite whole, which BFGS
+  // and the other working sets' null spaces rely on.
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> whole(0.5 * (B + B.transpose()));
+  Eigen::VectorXd whole_curvature = whole.eigenvalues().cwiseAbs();
+  whole_curvature = whole_curvature.cwiseMax(std::max(1e-8 * whole_curvature.maxCoeff(), 1e-12));
+  B = whole.eigenvectors() * whole_curvature.asDiagonal() * whole.eigenvectors().transpose();
   return Refresh::done;
 }
 
@@ -229,6 +249,7 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
   double radius = settings.initial_trust_radius;
   std::vector<double> accepted_costs;
   constexpr int kMaxRoundOffSteps = 3;
+  constexpr double kLmRestorationReach = 1e3;  // lm restores what the corrections left within 1e3·tol
   int round_off_steps = 0;
 
   for (int iteration = 0;; ++iteration) {
@@ -283,68 +304,78 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
         refresh_reduced_hessian(session, z, gradient, J, working, settings.hessian_step, B) == Refresh::failed)
       return finish(SolveStatus::evaluation_error, "evaluation failed while differencing the Hessian", iteration);
     // Active-set passes on the quadratic model: a row whose multiplier says the cost wants to
-    // leave it is dropped (the most wrong one per pass); rows and bounds that the step would
-    // cross are added, with the step ending on them.
-    Step qp;
-    bool at_working_set = true;  // every working row holds at z (none added as blocking)
-    for (int pass = 0;; ++pass) {
-      const auto a = static_cast<Eigen::Index>(working.size());
-      const Eigen::MatrixXd A = working_matrix(working, J);
-      Eigen::VectorXd r(a);
-      for (Eigen::Index k = 0; k < a; ++k) {
-        const WorkingRow& w = working[static_cast<size_t>(k)];
-        r[k] = w.bound ? z[w.index] - (w.side > 0 ? upper[w.index] : lower[w.index])
-                       : g[w.index] - (w.side >= 0 ? g_upper[w.index] : g_lower[w.index]);
-      }
-      at_working_set = r.size() == 0 || r.cwiseAbs().maxCoeff() <= settings.activity;
-      // Rows that already hold get a tangent step: pulling them the last tolerance-sized bit onto
-      // their surfaces would change the cost by more than the model's decrease near the optimum.
-      for (Eigen::Index k = 0; k < a; ++k)
-        if (std::abs(r[k]) <= settings.activity) r[k] = 0.0;
-      qp = solve_qp(A, r, gradient, B);
-      if (pass >= 20) break;
-      Eigen::Index most_wrong = -1;
-      double wrongness = 0.0;
-      for (Eigen::Index k = 0; k < a; ++k) {
-        const WorkingRow& w = working[static_cast<size_t>(k)];
-        const double wrong = -w.side * qp.multipliers[k] / std::max(A.row(k).norm(), 1e-300);
-        if (w.side != 0 && wrong > wrongness) {
-          wrongness = wrong;
-          most_wrong = k;
+    // leave it is dropped (the most wrong one per pass); rows and bounds that the step, cut to the
+    // trust radius, would cross are added, with the step ending on them. (Rows that only the uncut
+    // step crosses would pull the cut step towards them for nothing, often uphill.)
+    const auto model_step = [&](double trust_radius) {
+      ModelStep step;
+      step.working = working;
+      std::vector<WorkingRow>& rows = step.working;
+      for (int pass = 0;; ++pass) {
+        const auto a = static_cast<Eigen::Index>(rows.size());
+        const Eigen::MatrixXd A = working_matrix(rows, J);
+        Eigen::VectorXd r(a);
+        for (Eigen::Index k = 0; k < a; ++k) {
+          const WorkingRow& w = rows[static_cast<size_t>(k)];
+          r[k] = w.bound ? z[w.index] - (w.side > 0 ? upper[w.index] : lower[w.index])
+                         : g[w.index] - (w.side >= 0 ? g_upper[w.index] : g_lower[w.index]);
         }
-      }
-      if (most_wrong >= 0) {
-        working.erase(working.begin() + most_wrong);
-        continue;
-      }
-      const auto in_working = [&](Eigen::Index index, bool bound) {
-        return std::any_of(working.begin(), working.end(),
-                           [&](const WorkingRow& w) { return w.index == index && w.bound == bound; });
-      };
-      bool added = false;
-      const Eigen::VectorXd g_step = g + J * qp.d;
-      for (Eigen::Index i = 0; i < m; ++i) {
-        if (g_lower[i] == g_upper[i] || in_working(i, false) || J.row(i).cwiseAbs().maxCoeff() <= 1e-12) continue;
-        const int side = g_step[i] > g_upper[i] + tol ? +1 : g_step[i] < g_lower[i] - tol ? -1 : 0;
-        if (side != 0) {
-          working.push_back({i, false, side});
-          added = true;
+        step.at_working_set = r.size() == 0 || r.cwiseAbs().maxCoeff() <= settings.activity;
+        // Rows that already hold get a tangent step: pulling them the last tolerance-sized bit onto
+        // their surfaces would change the cost by more than the model's decrease near the optimum.
+        for (Eigen::Index k = 0; k < a; ++k)
+          if (std::abs(r[k]) <= settings.activity) r[k] = 0.0;
+        step.qp = solve_qp(A, r, gradient, B);
+        if (pass >= 20) break;
+        Eigen::Index most_wrong = -1;
+        double wrongness = 0.0;
+        for (Eigen::Index k = 0; k < a; ++k) {
+          const WorkingRow& w = rows[static_cast<size_t>(k)];
+          const double wrong = -w.side * step.qp.multipliers[k] / std::max(A.row(k).norm(), 1e-300);
+          if (w.side != 0 && wrong > wrongness) {
+            wrongness = wrong;
+            most_wrong = k;
+          }
         }
-      }
-      for (Eigen::Index j = 0; j < n; ++j) {
-        if (in_working(j, true)) continue;
-        const int side = z[j] + qp.d[j] > upper[j] ? +1 : z[j] + qp.d[j] < lower[j] ? -1 : 0;
-        if (side != 0) {
-          working.push_back({j, true, side});
-          added = true;
+        if (most_wrong >= 0) {
+          rows.erase(rows.begin() + most_wrong);
+          continue;
         }
+        const auto in_working = [&](Eigen::Index index, bool bound) {
+          return std::any_of(rows.begin(), rows.end(),
+                             [&](const WorkingRow& w) { return w.index == index && w.bound == bound; });
+        };
+        const double length = step.qp.d.cwiseAbs().maxCoeff();
+        const Eigen::VectorXd cut = length > trust_radius ? Eigen::VectorXd(step.qp.d * (trust_radius / length)) : step.qp.d;
+        bool added = false;
+        const Eigen::VectorXd g_step = g + J * cut;
+        for (Eigen::Index i = 0; i < m; ++i) {
+          if (g_lower[i] == g_upper[i] || in_working(i, false) || J.row(i).cwiseAbs().maxCoeff() <= 1e-12) continue;
+          const int side = g_step[i] > g_upper[i] + tol ? +1 : g_step[i] < g_lower[i] - tol ? -1 : 0;
+          if (side != 0) {
+            rows.push_back({i, false, side});
+            added = true;
+          }
+        }
+        for (Eigen::Index j = 0; j < n; ++j) {
+          if (in_working(j, true)) continue;
+          const int side = z[j] + cut[j] > upper[j] ? +1 : z[j] + cut[j] < lower[j] ? -1 : 0;
+          if (side != 0) {
+            rows.push_back({j, true, side});
+            added = true;
+          }
+        }
+        if (!added) break;
       }
-      if (!added) break;
-    }
+      return step;
+    };
+    ModelStep model = model_step(radius);
+    const Step& qp = model.qp;
     // Multipliers of every constraint row, for the Lagrangian's gradient.
     row_multipliers_previous = Eigen::VectorXd::Zero(m);
-    for (size_t k = 0; k < working.size(); ++k)
-      if (!working[k].bound) row_multipliers_previous[working[k].index] += qp.multipliers[static_cast<Eigen::Index>(k)];
+    for (size_t k = 0; k < model.working.size(); ++k)
+      if (!model.working[k].bound)
+        row_multipliers_previous[model.working[k].index] += qp.multipliers[static_cast<Eigen::Index>(k)];
     const double gradient_scale = std::max(1.0, gradient.cwiseAbs().maxCoeff());
     // Where no further progress can be made: acceptable if the projected gradient is small enough.
     const auto stalled = [&](const std::string& why) {
@@ -354,8 +385,8 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
     };
     if (options.print_level > 0)
       std::fprintf(stderr, "fpsqp %4d  f %.10e  projected gradient %.3e  |grad f| %.3e  radius %.3e  step %.3e  working rows %zu\n",
-                   iteration, f, qp.stationarity, gradient_scale, radius, qp.d.cwiseAbs().maxCoeff(), working.size());
-    if (at_working_set && qp.stationarity <= options.tolerance * gradient_scale)
+                   iteration, f, qp.stationarity, gradient_scale, radius, qp.d.cwiseAbs().maxCoeff(), model.working.size());
+    if (model.at_working_set && qp.stationarity <= options.tolerance * gradient_scale)
       return finish(SolveStatus::converged,
                     "projected gradient " + detail::scientific(qp.stationarity) + " at a feasible point", iteration);
     // The cost no longer falls: 5 accepted steps lowered it by less than tolerance · |f|.
@@ -367,8 +398,9 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
 
     // Trust region on the step, restoration of the trial point, sufficient decrease.
     bool accepted = false;
-    while (!accepted) {
-      Eigen::VectorXd d = qp.d;
+    for (bool first = true; !accepted; first = false) {
+      if (!first) model = model_step(radius);
+      Eigen::VectorXd d = model.qp.d;
       const double length = d.cwiseAbs().maxCoeff();
       if (length > radius) d *= radius / length;
       const double predicted = -(gradient.dot(d) + 0.5 * d.dot(B * d));
@@ -384,17 +416,29 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
       // Levenberg–Marquardt, a Jacobian per iteration, is the fallback.
       detail::Restoration restored;
       restored.outcome = detail::RestorationOutcome::stalled;
+      restored.violation = std::numeric_limits<double>::infinity();
       if (settings.max_correction_steps > 0)
         restored = detail::restore_with_fixed_jacobian(session, trial, J, tol, settings.max_correction_steps);
-      if (restored.outcome == detail::RestorationOutcome::stalled ||
-          restored.outcome == detail::RestorationOutcome::iteration_limit)
+      // Where the corrections stalled far from the constraints the step was too long for their
+      // curvature; a shorter one is cheaper than lm's Jacobians (which failed on such steps).
+      const std::string corrections = restored.message;
+      const bool near = restored.violation <= kLmRestorationReach * tol;
+      if ((restored.outcome == detail::RestorationOutcome::stalled ||
+           restored.outcome == detail::RestorationOutcome::iteration_limit) &&
+          (near || settings.max_correction_steps == 0))
         restored = detail::restore_feasibility(session, trial, settings.lm, tol, settings.max_restoration_iterations, false);
       if (restored.outcome == detail::RestorationOutcome::stopped)
         return finish(stopped_status(), "stopped at a feasible iterate", iteration);
       if (session.stop_reason() == SolveSession::StopReason::evaluation_error)
         return finish(SolveStatus::evaluation_error, "evaluation failed in the restoration", iteration);
-      double f_trial = 0.0;
-      if (restored.outcome == detail::RestorationOutcome::feasible && session.objective(trial.data(), f_trial) &&
+      double f_trial = std::nan("");
+      const bool evaluated = restored.outcome == detail::RestorationOutcome::feasible && session.objective(trial.data(), f_trial);
+      if (options.print_level > 1)
+        std::fprintf(stderr, "fpsqp        trial: step %.3e  predicted %.3e  actual %.3e  corrections: %s; restoration %s (%s)\n",
+                     d.cwiseAbs().maxCoeff(), predicted, f - f_trial, corrections.c_str(),
+                     restored.outcome == detail::RestorationOutcome::feasible ? "feasible" : "failed",
+                     restored.message.c_str());
+      if (evaluated &&
           (unmeasurable ? f_trial <= f + 100 * round_off : f_trial <= f - 1e-4 * predicted && f_trial < f)) {
         if (!unmeasurable) round_off_steps = 0;
         const double ratio = predicted > 0.0 ? (f - f_trial) / predicted : 1.0;
