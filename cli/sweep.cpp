@@ -53,6 +53,7 @@ struct SweepOptions {
   std::optional<int> max_iterations;
   std::string derivatives;
   std::string init;  ///< gait table the first solve (of each block) starts from
+  bool accept_checked = false;  ///< keep gaits that pass every check although their solve stopped on a limit
   bool quiet = false;
   bool worker = false;  ///< started by another sweep's --jobs: per-speed lines only, no summary
 };
@@ -155,7 +156,9 @@ std::string shortened(std::string text) {
 
 struct SpeedOutcome {
   bool accepted = false;
-  bool converged = false;  ///< the NLP solve converged: good enough to warm-start a neighbour
+  bool converged = false;   ///< the NLP solve converged
+  bool warm_start = false;  ///< converged, or accepted: good enough to warm-start a neighbour
+  std::string solve_status;  ///< how the solve ended (opt::to_string)
   gaitopt::GaitPoint point;
   std::optional<io::GaitTable> table;
   io::FailedSpeed failure;
@@ -179,27 +182,31 @@ SpeedOutcome solve_speed(const gaitopt::OptimisationProblem& problem, double spe
     const gaitopt::OptimiseResult& result = design.result;
     const opt::SolveResult& s = result.solve;
     outcome.converged = s.succeeded();
-    outcome.accepted = outcome.converged && result.acceptance.passed;
+    outcome.accepted = (outcome.converged || o.accept_checked) && result.acceptance.passed;
+    outcome.warm_start = outcome.converged || outcome.accepted;
+    outcome.solve_status = std::string(opt::to_string(s.status));
     outcome.point = result.best;
     if (outcome.accepted) {
       outcome.table = gaitopt::make_gait_table(problem, nlp, result.best, result.acceptance, &s);
       return outcome;
     }
+    std::string failed_checks;
+    for (const auto& c : result.acceptance.checks)
+      if (!c.passed) failed_checks += (failed_checks.empty() ? " " : "; ") + c.name + " (" + c.detail + ")";
     if (!outcome.converged) {
       outcome.failure.status = std::string(opt::to_string(s.status));
       outcome.failure.reason = "solver " + s.solver + " ended with " + outcome.failure.status + " (" +
                                s.solver_status + ") after " + std::to_string(s.iterations) + " iterations" +
                                (s.message.empty() ? "" : ": " + s.message);
+      if (o.accept_checked) outcome.failure.reason += "; acceptance checks failed:" + failed_checks;
     } else {
       outcome.failure.status = "rejected";
-      outcome.failure.reason = "converged, but acceptance checks failed:";
-      for (const auto& c : result.acceptance.checks)
-        if (!c.passed) outcome.failure.reason += std::string(outcome.failure.reason.back() == ':' ? " " : "; ") + c.name + " (" + c.detail + ")";
+      outcome.failure.reason = "converged, but acceptance checks failed:" + failed_checks;
     }
   } catch (const ConfigError&) {
     throw;
   } catch (const std::exception& e) {
-    outcome.converged = outcome.accepted = false;
+    outcome.converged = outcome.accepted = outcome.warm_start = false;
     outcome.failure.status = "error";
     outcome.failure.reason = e.what();
   }
@@ -216,7 +223,7 @@ io::GaitLibrary empty_library(const gaitopt::OptimisationProblem& problem) {
 
 // Solves `speeds` in this process. The first solve is at the speed closest to the problem's own
 // target speed (where its initial guess is meant to work); the sweep then walks up and down the
-// grid from there, each solve warm-started from the nearest converged speed on its way back to
+// grid from there, each solve warm-started from the nearest converged (or accepted) speed on its way back to
 // the first one (`init`, or the initial guess when that is null, while there is none).
 io::GaitLibrary sweep_here(const gaitopt::OptimisationProblem& problem, const std::vector<double>& speeds,
                            const gaitopt::GaitPoint* init, const SweepOptions& o) {
@@ -236,7 +243,10 @@ io::GaitLibrary sweep_here(const gaitopt::OptimisationProblem& problem, const st
     std::ostringstream line;
     line.precision(3);
     line << "sweep: " << speed_text(speeds[i]) << " m/s: "
-         << (r.accepted ? "accepted" : "FAILED " + r.failure.status) << " in " << std::fixed << seconds << " s, "
+         << (!r.accepted   ? "FAILED " + r.failure.status
+             : r.converged ? std::string("accepted")
+                           : "accepted, not converged (" + r.solve_status + ")")
+         << " in " << std::fixed << seconds << " s, "
          << (from   ? "warm start from " + speed_text(speeds[*from]) + " m/s"
              : init ? "start from " + o.init
                     : std::string("initial guess"));
@@ -245,10 +255,10 @@ io::GaitLibrary sweep_here(const gaitopt::OptimisationProblem& problem, const st
   };
   const auto sweep_from_seed = [&](auto next, auto in_range) {
     std::optional<std::size_t> warm;
-    if (outcomes[seed] && outcomes[seed]->converged) warm = seed;
+    if (outcomes[seed] && outcomes[seed]->warm_start) warm = seed;
     for (std::size_t i = next(seed); in_range(i); i = next(i)) {
       run(i, warm);
-      if (outcomes[i] && outcomes[i]->converged) warm = i;
+      if (outcomes[i] && outcomes[i]->warm_start) warm = i;
     }
   };
   run(seed, std::nullopt);
@@ -307,6 +317,7 @@ io::GaitLibrary sweep_in_workers(const gaitopt::OptimisationProblem& problem,
     if (o.max_iterations) args.insert(args.end(), {"--max-iterations", std::to_string(*o.max_iterations)});
     if (!o.derivatives.empty()) args.insert(args.end(), {"--derivatives", o.derivatives});
     if (!o.init.empty()) args.insert(args.end(), {"--init", o.init});
+    if (o.accept_checked) args.push_back("--accept-checked");
     if (o.quiet) args.push_back("--quiet");
     std::vector<char*> argv;
     for (auto& a : args) argv.push_back(a.data());
@@ -422,6 +433,9 @@ void register_sweep(CLI::App& app, Commands& commands) {
       ->check(CLI::IsMember({"exact", "forward", "central"}));
   sub->add_option("--init", options->init,
                   "Start the first solve (of each block) from this gait table instead of the initial guess");
+  sub->add_flag("--accept-checked", options->accept_checked,
+                "Also keep a gait that passes every acceptance check when its solve stopped on a limit (time, "
+                "iterations) without converging; its solver status stays in the gait table");
   sub->add_flag("-q,--quiet", options->quiet, "Only the final summary");
   sub->add_flag("--worker", options->worker, "Internal: run as a worker of --jobs")->group("");
   sub->footer(

@@ -2,7 +2,8 @@
 # gait sweep on RABBIT walking over three speeds: every speed is either an accepted gait or a
 # recorded failure (exit 0 only when none failed), shards 1/2 + 2/2 merged cover exactly the
 # unsharded run's speeds, --jobs 2 (worker processes) covers them too and leaves no temporary
-# files, --init starts the first solve of each block from a given table, and bad options, missing input and uncreatable output give their exit codes.
+# files, --init starts the first solve of each block from a given table, --accept-checked never
+# keeps a gait that fails a check, and bad options, missing input and uncreatable output give their exit codes.
 # The solves are capped at one Ipopt iteration so that the test takes seconds: what it checks is
 # the sweep's bookkeeping, not the optimiser's convergence (tests/test_gaitopt_* do that).
 set -u
@@ -116,6 +117,14 @@ run 0,1 "--init with --jobs 2" "$gait" sweep "$problem" --speeds 0.5,0.55 --init
 [ "$(grep -c "start from $work/start.h5" "$work/out")" -eq 2 ] || fail "--init not passed to both workers: $(cat "$work/out")"
 run 66 "missing --init table" "$gait" sweep "$problem" --speeds 0.5 --init "$work/nope.h5" --jobs 2 -o "$work/x.h5"
 grep -q "worker" "$work/out" "$work/err" && fail "a missing --init table reached the workers: $(cat "$work/out" "$work/err")"
+
+# --- --accept-checked keeps an unconverged gait only when every acceptance check passes: the
+# hand-built gait at 0.5 m/s (no iteration) is not periodic, so it stays a failure, with the
+# failed checks named
+run 1 "--accept-checked, failing checks" "$gait" sweep "$problem" --speeds 0.5 --max-iterations 0 --accept-checked \
+  -o "$work/checked.h5"
+grep -q "^sweep: 0.5 m/s: FAILED max_iterations.*acceptance checks failed: periodic" "$work/out" \
+  || fail "--accept-checked with a failing check: $(cat "$work/out")"
 
 # --- errors
 run 78 "bad grid" "$gait" sweep "$problem" --speeds 0.5:0.4:0.1 -o "$work/x.h5"
