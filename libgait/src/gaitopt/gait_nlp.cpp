@@ -774,12 +774,6 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
     if (cs.friction && any_normal && any_tangential) add_row("friction", state.acc_friction, sc.force * sc.force * T);
     if (cs.clearance && any_clearance) add_row("clearance", state.acc_clearance, sc.length * sc.length * T);
     if (cs.phase_monotone && path.min_phase_rate > 0.0) add_row("phase_rate", state.acc_phase_rate, 1.0 / T);
-    // Scaled so that the bound allows an RMS excess of 1e-6 (rad or m) over the step, the
-    // acceptance check's allowance: the limits are tight on cheap gaits, and with a looser scale
-    // the optimum overshoots them mid-phase by ~1e-4.
-    constexpr double kWorkspaceRmsExcess = 1e-6;
-    if (cs.workspace && !robot.limits.empty())
-      add_row("workspace", state.acc_workspace, kWorkspaceRmsExcess * kWorkspaceRmsExcess / cs.path_tolerance * T);
     // Each row is a smoothed root of its scaled integral I, √(I + ε²) − ε (path_row_smoothing):
     // an L2 norm of the violation. The integral itself has a vanishing gradient wherever it is
     // small, so that a solver approaching its bound needs multipliers of order 1/√tolerance

@@ -303,8 +303,6 @@ struct ClosedLoop::Impl {
     state.names.push_back("acc.clearance");
     state.acc_phase_rate = static_cast<int>(state.names.size());
     state.names.push_back("acc.phase_rate");
-    state.acc_workspace = static_cast<int>(state.names.size());
-    state.names.push_back("acc.workspace");
     state.acc_time_domain = static_cast<int>(state.names.size());
     for (const auto& pd : plant_domains) state.names.push_back("acc.time." + pd.name);
     state.num_accumulators = static_cast<int>(state.names.size()) - state.accumulator_offset;
@@ -579,16 +577,6 @@ struct ClosedLoop::Impl {
     {
       const S slow = S(description.path.min_phase_rate - vc.s_dot);
       r.accumulator_rates[state.acc_phase_rate - a0] = smooth_excess_squared(slow);
-    }
-    {
-      // Coordinates that are no output (springs, leg shapes, the torso in flight) are held to
-      // their ranges only through this integral; the acceptance checks sample the whole step.
-      S excess(0.0 * q[0]);
-      for (const auto& limit : plant->description().limits) {
-        const S value = affine(limit.coordinate, q);
-        excess = S(excess + smooth_excess_squared(S(value - limit.upper)) + smooth_excess_squared(S(limit.lower - value)));
-      }
-      r.accumulator_rates[state.acc_workspace - a0] = excess;
     }
     r.accumulator_rates[state.acc_time_domain - a0 + dd.hybrid] = S(1.0 + 0.0 * q[0]);
   }

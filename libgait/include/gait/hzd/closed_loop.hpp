@@ -63,7 +63,6 @@ struct StateLayout {
   int acc_friction = 0;
   int acc_clearance = 0;
   int acc_phase_rate = 0;
-  int acc_workspace = 0;        ///< the robot file's [[limits]]: squared excess over them
   int acc_time_domain = 0;      ///< first of one per hybrid-model domain
   int size = 0;
   std::vector<std::string> names;  ///< "q.<coord>", "dq.<coord>", "memory.error.<i>", ..., "acc.effort", ...
