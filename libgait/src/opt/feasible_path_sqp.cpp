@@ -85,38 +85,56 @@ struct ModelStep {
   bool at_working_set = true;  // every working row holds at z (none added as blocking)
 };
 
+// The symmetric part of M with its eigenvalues replaced by their absolute values, at least
+// relative_floor times the largest (and 1e-12): a positive definite matrix of the same curvature
+// magnitudes.
+Eigen::MatrixXd absolute_eigenvalues(const Eigen::MatrixXd& M, double relative_floor) {
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(0.5 * (M + M.transpose()));
+  Eigen::VectorXd curvature = eigen.eigenvalues().cwiseAbs();
+  curvature = curvature.cwiseMax(std::max(relative_floor * curvature.maxCoeff(), 1e-12));
+  return eigen.eigenvectors() * curvature.asDiagonal() * eigen.eigenvectors().transpose();
+}
+
+// The SVD of the working rows A (at least one): U and V of its numerical rank, 1/σ, and the
+// null space Z; multipliers(∇f) are the least-squares ν of ∇f + Aᵀν = 0.
+struct WorkingSvd {
+  Eigen::MatrixXd U, V, Z;
+  Eigen::VectorXd inverse_sigma;
+  explicit WorkingSvd(const Eigen::MatrixXd& A) {
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeThinU | Eigen::ComputeFullV);
+    const Eigen::VectorXd& sigma = svd.singularValues();
+    Eigen::Index rank = 0;
+    while (rank < sigma.size() && sigma[rank] > 1e-10 * sigma[0]) ++rank;
+    U = svd.matrixU().leftCols(rank);
+    V = svd.matrixV().leftCols(rank);
+    Z = svd.matrixV().rightCols(A.cols() - rank);
+    inverse_sigma = sigma.head(rank).cwiseInverse();
+  }
+  Eigen::VectorXd multipliers(const Eigen::VectorXd& gradient) const {
+    return -(U * (inverse_sigma.asDiagonal() * (V.transpose() * gradient)));
+  }
+};
+
 // The null-space solution of min ∇f·d + ½dᵀBd s.t. A d = −r, and the least-squares multipliers.
 Step solve_qp(const Eigen::MatrixXd& A, const Eigen::VectorXd& r, const Eigen::VectorXd& gradient,
               const Eigen::MatrixXd& B) {
-  const Eigen::Index n = gradient.size();
   Step step;
   if (A.rows() == 0) {
     step.d = B.ldlt().solve(-gradient);
     step.stationarity = gradient.cwiseAbs().maxCoeff();
     return step;
   }
-  Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeThinU | Eigen::ComputeFullV);
-  const Eigen::VectorXd& sigma = svd.singularValues();
-  Eigen::Index rank = 0;
-  while (rank < sigma.size() && sigma[rank] > 1e-10 * sigma[0]) ++rank;
-  const Eigen::MatrixXd Ur = svd.matrixU().leftCols(rank);
-  const Eigen::MatrixXd Vr = svd.matrixV().leftCols(rank);
-  const Eigen::MatrixXd Z = svd.matrixV().rightCols(n - rank);
-  const Eigen::VectorXd inverse_sigma = sigma.head(rank).cwiseInverse();
-  step.multipliers = -(Ur * (inverse_sigma.asDiagonal() * (Vr.transpose() * gradient)));
+  const WorkingSvd svd(A);
+  step.multipliers = svd.multipliers(gradient);
   step.stationarity = (gradient + A.transpose() * step.multipliers).cwiseAbs().maxCoeff();
-  const Eigen::VectorXd range_step = -(Vr * (inverse_sigma.asDiagonal() * (Ur.transpose() * r)));
+  const Eigen::VectorXd range_step = -(svd.V * (svd.inverse_sigma.asDiagonal() * (svd.U.transpose() * r)));
   step.d = range_step;
-  if (Z.cols() > 0) {
+  if (svd.Z.cols() > 0) {
     // B is positive definite on the null space it was refreshed on, but a working set changed by
     // the active-set passes has another null space, on which B's cross terms can make the reduced
-    // matrix indefinite and the step uphill: its eigenvalues are made positive here.
-    const Eigen::MatrixXd reduced = Z.transpose() * B * Z;
-    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(0.5 * (reduced + reduced.transpose()));
-    Eigen::VectorXd curvature = eigen.eigenvalues().cwiseAbs();
-    curvature = curvature.cwiseMax(std::max(1e-12, 1e-10 * curvature.maxCoeff()));
-    const Eigen::VectorXd reduced_gradient = eigen.eigenvectors().transpose() * (Z.transpose() * (gradient + B * range_step));
-    step.d += Z * (eigen.eigenvectors() * (-reduced_gradient.cwiseQuotient(curvature)));
+    // matrix indefinite and the step uphill.
+    const Eigen::MatrixXd reduced = absolute_eigenvalues(svd.Z.transpose() * B * svd.Z, 1e-10);
+    step.d += svd.Z * reduced.ldlt().solve(-(svd.Z.transpose() * (gradient + B * range_step)));
   }
   return step;
 }
@@ -152,19 +170,12 @@ Refresh refresh_reduced_hessian(SolveSession& session, const Eigen::VectorXd& z,
                                 Eigen::MatrixXd& B) {
   const Eigen::Index n = z.size(), m = J.rows();
   const Eigen::MatrixXd A = working_matrix(working, J);
-  Eigen::MatrixXd Z;
+  Eigen::MatrixXd Z = Eigen::MatrixXd::Identity(n, n);
   Eigen::VectorXd row_multipliers = Eigen::VectorXd::Zero(m);
-  if (A.rows() == 0) {
-    Z = Eigen::MatrixXd::Identity(n, n);
-  } else {
-    Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeThinU | Eigen::ComputeFullV);
-    const Eigen::VectorXd& sigma = svd.singularValues();
-    Eigen::Index rank = 0;
-    while (rank < sigma.size() && sigma[rank] > 1e-10 * sigma[0]) ++rank;
-    Z = svd.matrixV().rightCols(n - rank);
-    const Eigen::VectorXd nu = -(svd.matrixU().leftCols(rank) *
-                                 (sigma.head(rank).cwiseInverse().asDiagonal() *
-                                  (svd.matrixV().leftCols(rank).transpose() * gradient)));
+  if (A.rows() > 0) {
+    const WorkingSvd svd(A);
+    Z = svd.Z;
+    const Eigen::VectorXd nu = svd.multipliers(gradient);
     for (size_t k = 0; k < working.size(); ++k)
       if (!working[k].bound) row_multipliers[working[k].index] += nu[static_cast<Eigen::Index>(k)];
   }
@@ -188,19 +199,10 @@ Refresh refresh_reduced_hessian(SolveSession& session, const Eigen::VectorXd& z,
     dense_jacobian(structure, values, Jk);
     HZ.col(k) = (gk + Jk.transpose() * row_multipliers - lagrangian_gradient) / signed_h;
   }
-  const Eigen::MatrixXd reduced = Z.transpose() * HZ;
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eigen(0.5 * (reduced + reduced.transpose()));
-  Eigen::VectorXd curvature = eigen.eigenvalues().cwiseAbs();
-  const double floor = std::max(1e-8 * curvature.maxCoeff(), 1e-12);
-  curvature = curvature.cwiseMax(floor);
-  const Eigen::MatrixXd positive = eigen.eigenvectors() * curvature.asDiagonal() * eigen.eigenvectors().transpose();
-  B += Z * (positive - Z.transpose() * B * Z) * Z.transpose();
+  B += Z * (absolute_eigenvalues(Z.transpose() * HZ, 1e-8) - Z.transpose() * B * Z) * Z.transpose();
   // The new block and the old cross terms need not make a positive definite whole, which BFGS
   // and the other working sets' null spaces rely on.
-  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> whole(0.5 * (B + B.transpose()));
-  Eigen::VectorXd whole_curvature = whole.eigenvalues().cwiseAbs();
-  whole_curvature = whole_curvature.cwiseMax(std::max(1e-8 * whole_curvature.maxCoeff(), 1e-12));
-  B = whole.eigenvectors() * whole_curvature.asDiagonal() * whole.eigenvectors().transpose();
+  B = absolute_eigenvalues(B, 1e-8);
   return Refresh::done;
 }
 
