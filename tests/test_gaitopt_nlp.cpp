@@ -115,6 +115,34 @@ TEST(GaitNlp, SettlingAStableWalkingGuessMakesItNearlyPeriodic) {
   EXPECT_LT(settled, 1e-2 * raw);
 }
 
+// A time fraction passes within `criteria.fraction` of its bound and fails beyond it: the NLP's
+// fraction rows are unscaled, so a solution within the constraint tolerance may end just below.
+TEST(GaitNlp, DomainFractionCheckAllowsItsToleranceAndNoMore) {
+  const auto mabel = load("mabel_running.toml");
+  const gaitopt::GaitPoint gait = gaitopt::initial_gait(mabel.problem, mabel.problem.description.speed);
+  gaitopt::AcceptanceCriteria criteria = gaitopt::default_criteria(mabel.problem.description);
+  criteria.fractions.clear();
+  const gaitopt::AcceptanceReport measured = gaitopt::check_gait(*mabel.nlp, gait, criteria);
+  ASSERT_TRUE(measured.metrics.simulated) << measured.metrics.failure;
+  double flight = -1.0;
+  for (size_t i = 0; i < measured.metrics.domain_names.size(); ++i)
+    if (measured.metrics.domain_names[i] == "flight") flight = measured.metrics.domain_fractions[i];
+  ASSERT_GT(flight, 0.0);
+  const auto flight_check = [&](double lower, double tolerance) {
+    gaitopt::AcceptanceCriteria c = criteria;
+    c.fraction = tolerance;
+    c.fractions.push_back({"flight", -1, lower, 1.0});
+    for (const auto& check : gaitopt::check_gait(*mabel.nlp, gait, c).checks)
+      if (check.name == "fraction.flight") return check.passed;
+    ADD_FAILURE() << "no fraction.flight check";
+    return false;
+  };
+  EXPECT_TRUE(flight_check(flight + 5e-7, 1e-6));   // 5e-7 short of its bound: within 1e-6
+  EXPECT_FALSE(flight_check(flight + 5e-7, 1e-7));  // the same, with a tolerance of 1e-7
+  EXPECT_FALSE(flight_check(flight + 2e-6, 1e-6));  // 2e-6 short
+  EXPECT_TRUE(flight_check(flight, 0.0));
+}
+
 TEST(GaitNlp, EncodeDecodeRoundTrip) {
   const auto l = load("mabel_running.toml");
   const Eigen::VectorXd w = l.nlp->problem().initial_point();

@@ -205,7 +205,7 @@ AcceptanceReport check_gait(const GaitNlp& nlp, const GaitPoint& gait, const Acc
       double fraction = 0.0;
       for (size_t i = 0; i < m.domain_names.size(); ++i)
         if (m.domain_names[i] == f.domain) fraction = m.domain_fractions[i];
-      add("fraction." + f.domain, fraction >= f.lower - 1e-9 && fraction <= f.upper + 1e-9, fraction,
+      add("fraction." + f.domain, fraction >= f.lower - criteria.fraction && fraction <= f.upper + criteria.fraction, fraction,
           f.domain + " is " + format(100 * fraction) + " % of the step (" + format(100 * f.lower) + "-" +
               format(100 * f.upper) + " %)");
     }

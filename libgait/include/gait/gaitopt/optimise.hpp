@@ -48,6 +48,9 @@ struct AcceptanceCriteria {
   double min_normal_force = 0.0;    ///< N: normal force must stay above this (strictly for 0)
   double clearance = 0.0;           ///< m: toes off the ground stay above this
   double workspace = 1e-6;          ///< limit excess allowed
+  /// Excess of a time fraction over its bounds allowed: the NLP's fraction rows are unscaled, so
+  /// a solution within a constraint tolerance of 1e-6 may end 1e-7 below 20 %.
+  double fraction = 1e-6;
   /// Time-fraction bounds per hybrid domain (from the problem's domain_fractions by default).
   std::vector<DomainFraction> fractions;
 };
