@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <optional>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -65,6 +67,31 @@ void scaled_violation(const Eigen::VectorXd& g, const Eigen::VectorXd& lower, co
   }
 }
 
+namespace {
+
+Restoration restoration(RestorationOutcome outcome, const std::string& why, int iterations, const Eigen::VectorXd& v) {
+  Restoration result;
+  result.outcome = outcome;
+  result.message = why;
+  result.iterations = iterations;
+  result.violation = v.size() > 0 ? v.cwiseAbs().maxCoeff() : 0.0;
+  return result;
+}
+
+// The endings both restorations test before each step: feasible, stopped, out of steps.
+std::optional<std::pair<RestorationOutcome, std::string>> ending(SolveSession& session, double largest, double tolerance,
+                                                                 bool out_of_steps, const char* limit) {
+  if (largest <= tolerance) return std::make_pair(RestorationOutcome::feasible, "feasible: largest scaled violation " + scientific(largest));
+  if (session.should_stop()) {
+    const bool time = session.stop_reason() == SolveSession::StopReason::time_limit;
+    return std::make_pair(RestorationOutcome::stopped, std::string(time ? "time limit" : "stop requested"));
+  }
+  if (out_of_steps) return std::make_pair(RestorationOutcome::iteration_limit, std::string(limit));
+  return std::nullopt;
+}
+
+}  // namespace
+
 Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const LmSettings& settings,
                                 double tolerance, int max_iterations, bool report, int first_iteration) {
   const Eigen::Index n = session.num_variables(), m = session.num_constraints();
@@ -80,13 +107,8 @@ Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const
   bool has_previous = false;
   double damping = settings.initial_damping;
 
-  Restoration result;
-  auto finish = [&](RestorationOutcome outcome, const std::string& why, int iterations) {
-    result.outcome = outcome;
-    result.message = why;
-    result.iterations = iterations;
-    result.violation = m > 0 ? v.cwiseAbs().maxCoeff() : 0.0;
-    return result;
+  auto finish = [&](RestorationOutcome outcome, const std::string& why, int count) {
+    return restoration(outcome, why, count, v);
   };
   if (!session.constraints(z.data(), g.data())) {
     v.setConstant(m, std::nan(""));
@@ -101,13 +123,8 @@ Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const
       if (!session.objective(z.data(), f)) f = std::nan("");
       session.report_iteration(first_iteration + iteration, f, largest);
     }
-    if (largest <= tolerance)
-      return finish(RestorationOutcome::feasible, "feasible: largest scaled violation " + scientific(largest), iteration);
-    if (session.should_stop()) {
-      const bool time = session.stop_reason() == SolveSession::StopReason::time_limit;
-      return finish(RestorationOutcome::stopped, time ? "time limit" : "stop requested", iteration);
-    }
-    if (iteration >= max_iterations) return finish(RestorationOutcome::iteration_limit, "iteration limit", iteration);
+    if (const auto end = ending(session, largest, tolerance, iteration >= max_iterations, "iteration limit"))
+      return finish(end->first, end->second, iteration);
 
     if (!session.jacobian_values(z.data(), values.data())) {
       // A point whose values are finite but whose sensitivities are not (e.g. a guard crossed
@@ -184,14 +201,9 @@ Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& 
   const Eigen::Index n = session.num_variables(), m = session.num_constraints();
   const Eigen::VectorXd &lower = session.z_lower(), &upper = session.z_upper();
   const Eigen::VectorXd &g_lower = session.g_lower(), &g_upper = session.g_upper();
-  Restoration result;
   Eigen::VectorXd g(m), v(m), active(m);
-  auto finish = [&](RestorationOutcome outcome, const std::string& why, int steps) {
-    result.outcome = outcome;
-    result.message = why;
-    result.iterations = steps;
-    result.violation = m > 0 ? v.cwiseAbs().maxCoeff() : 0.0;
-    return result;
+  auto finish = [&](RestorationOutcome outcome, const std::string& why, int count) {
+    return restoration(outcome, why, count, v);
   };
   z = z.cwiseMax(lower).cwiseMin(upper);
   if (!session.constraints(z.data(), g.data())) {
@@ -202,13 +214,8 @@ Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& 
   Eigen::VectorXd trial(n), g_trial(m), v_trial(m), active_trial(m);
   for (int step = 0;; ++step) {
     const double largest = m > 0 ? v.cwiseAbs().maxCoeff() : 0.0;
-    if (largest <= tolerance)
-      return finish(RestorationOutcome::feasible, "feasible: largest scaled violation " + scientific(largest), step);
-    if (session.should_stop()) {
-      const bool time = session.stop_reason() == SolveSession::StopReason::time_limit;
-      return finish(RestorationOutcome::stopped, time ? "time limit" : "stop requested", step);
-    }
-    if (step >= max_steps) return finish(RestorationOutcome::iteration_limit, "step limit", step);
+    if (const auto end = ending(session, largest, tolerance, step >= max_steps, "step limit"))
+      return finish(end->first, end->second, step);
     // Rows to correct: every equality (held at its value) and every violated inequality.
     std::vector<Eigen::Index> rows;
     for (Eigen::Index i = 0; i < m; ++i)
