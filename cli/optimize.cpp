@@ -83,11 +83,14 @@ int run(const OptimizeOptions& o) {
 
   const opt::Solution& best = !s.best_point.empty() ? s.best_point : s.final_point;
   const bool converged = s.succeeded();
-  if (s.derivative_test.ran && !o.quiet) {
-    log << "derivative test (Ipopt, first order, at the initial point): " << s.derivative_test.errors
+  // The checker runs in the main (Ipopt) solve; a finishing solve's result would not hold it.
+  const opt::SolverDerivativeTest& derivative_test =
+      design.main_solve ? design.main_solve->derivative_test : s.derivative_test;
+  if (derivative_test.ran && !o.quiet) {
+    log << "derivative test (Ipopt, first order, at the initial point): " << derivative_test.errors
         << " entries flagged\n";
-    for (size_t i = 0; i < s.derivative_test.findings.size() && i < 20; ++i)
-      log << "  " << s.derivative_test.findings[i] << "\n";
+    for (size_t i = 0; i < derivative_test.findings.size() && i < 20; ++i)
+      log << "  " << derivative_test.findings[i] << "\n";
   }
   const bool accepted = result.acceptance.passed;
   if (o.json) {
@@ -118,8 +121,8 @@ int run(const OptimizeOptions& o) {
     for (const auto& c : result.acceptance.checks)
       checks.push_back({{"name", c.name}, {"passed", c.passed}, {"value", c.value}, {"detail", c.detail}});
     j["checks"] = checks;
-    if (s.derivative_test.ran)
-      j["derivative_test"] = {{"errors", s.derivative_test.errors}, {"findings", s.derivative_test.findings}};
+    if (derivative_test.ran)
+      j["derivative_test"] = {{"errors", derivative_test.errors}, {"findings", derivative_test.findings}};
     nlohmann::json metrics;
     for (Eigen::Index i = 0; i < table.metrics.size(); ++i) metrics[table.metrics.names[static_cast<size_t>(i)]] = table.metrics.values[i];
     j["metrics"] = metrics;

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # gait optimize: bad input gets its documented exit code and names what is wrong; a solve cut
 # short by its iteration limit exits 1 and still writes the best point as a readable gait table;
-# feasibility stages run before the main solver and say so; --solver lm is accepted. RABBIT
+# feasibility stages run before the main solver and say so; --solver lm is accepted; the
+# derivative checker's report survives a finishing solve. RABBIT
 # walking keeps it to seconds. Run by CTest as
 #   bash optimize.sh GAIT_EXE SOURCE_DIR BINARY_DIR
 set -u
@@ -48,4 +49,14 @@ echo "$log" | grep -q "feasibility stage 1 of 1 (lm, relaxed: speed)" || fail "s
 echo "$log" | grep -q "feasibility stage 1: max_iterations" || fail "stage result missing: $log"
 echo "$log" | grep -q "solver lm, target speed" || fail "main solve header missing: $log"
 [ -s "$out_dir/staged.h5" ] || fail "no gait table from the staged solve"
+# --derivative-test reports Ipopt's checker also when a finishing solve follows Ipopt (whose
+# result then is the finisher's): the report comes from the main solve.
+finished="$out_dir/finished.toml"
+sed "s|\.\./data/robots/|$src/data/robots/|" "$rabbit" >"$finished"
+sed -i 's/^\[optimisation.solver\]$/[optimisation.solver]\nfinish_with = "fpsqp"/' "$finished"
+log=$("$gait" optimize "$finished" -o "$out_dir/finished.h5" --derivative-test --max-iterations 0 2>&1); rc=$?
+[ "$rc" -eq 1 ] || fail "derivative test with a finishing solve: exit $rc, expected 1 ($log)"
+echo "$log" | grep -q "finishing solve (fpsqp)" || fail "no finishing solve: $log"
+echo "$log" | grep -q "derivative test (Ipopt, first order, at the initial point): [0-9]* entries flagged" \
+  || fail "derivative test report missing with a finishing solve: $log"
 echo "optimize: ok"
