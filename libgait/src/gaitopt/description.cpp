@@ -1,9 +1,9 @@
 #include "gait/gaitopt/description.hpp"
 
 #include <algorithm>
-#include <tuple>
 #include <cmath>
 #include <set>
+#include <tuple>
 
 #include "../hzd/problem_reader.hpp"
 #include "../robot/toml_reader.hpp"
@@ -154,6 +154,17 @@ void read_cost(TableReader& t, CostSettings& c) {
     t.fail("loss_coefficient", "only used by kind = \"cost_of_transport\"");
 }
 
+// The index of a hybrid-model domain named by key `domain` of t; unknown names fail, listing the robot's.
+int hybrid_domain_index(TableReader& t, const hzd::ClosedLoop& cl, const std::string& domain) {
+  const int index = cl.plant().domain_index(domain);
+  if (index < 0) {
+    std::vector<std::string> names;
+    for (const auto& d : cl.plant().domains()) names.push_back(d.name);
+    t.fail(domain, "unknown hybrid-model domain (the robot has: " + join(names) + ")");
+  }
+  return index;
+}
+
 void read_constraints(TableReader& t, const hzd::ClosedLoop& cl, ConstraintSettings& c) {
   hzd::check_keys(t, {"torque_limits", "workspace", "normal_force", "friction", "clearance", "phase_monotone", "speed",
                       "speed_tolerance", "domain_fractions", "path_tolerance", "phase_end",
@@ -176,17 +187,11 @@ void read_constraints(TableReader& t, const hzd::ClosedLoop& cl, ConstraintSetti
     const toml::table* table = node->as_table();
     if (!table) t.fail("domain_fractions", "expected an inline table { <domain> = [lower, upper], ... }");
     TableReader fractions(*table, t.child_path("domain_fractions"), t.context());
-    const auto& domains = cl.plant().domains();
-    std::vector<std::string> names;
-    for (const auto& d : domains) names.push_back(d.name);
     for (auto&& [key, value] : *table) {
       (void)value;
       DomainFraction f;
       f.domain = std::string(key.str());
-      for (size_t i = 0; i < domains.size(); ++i)
-        if (domains[i].name == f.domain) f.hybrid_domain = static_cast<int>(i);
-      if (f.hybrid_domain < 0)
-        fractions.fail(f.domain, "unknown hybrid-model domain (the robot has: " + join(names) + ")");
+      f.hybrid_domain = hybrid_domain_index(fractions, cl, f.domain);
       const auto [lo, hi] = number_pair(fractions, f.domain);
       if (lo < 0.0 || hi > 1.0) fractions.fail(f.domain, "fractions lie in [0, 1]");
       f.lower = lo;
@@ -199,15 +204,9 @@ void read_constraints(TableReader& t, const hzd::ClosedLoop& cl, ConstraintSetti
     const toml::table* table = node->as_table();
     if (!table) t.fail("end_bounds", expected);
     TableReader bounds(*table, t.child_path("end_bounds"), t.context());
-    const auto& domains = cl.plant().domains();
-    std::vector<std::string> names;
-    for (const auto& d : domains) names.push_back(d.name);
     for (auto&& [key, value] : *table) {
       const std::string domain(key.str());
-      int hybrid_domain = -1;
-      for (size_t i = 0; i < domains.size(); ++i)
-        if (domains[i].name == domain) hybrid_domain = static_cast<int>(i);
-      if (hybrid_domain < 0) bounds.fail(domain, "unknown hybrid-model domain (the robot has: " + join(names) + ")");
+      const int hybrid_domain = hybrid_domain_index(bounds, cl, domain);
       const toml::table* per_coordinate = value.as_table();
       if (!per_coordinate) bounds.fail(domain, expected);
       TableReader coordinates(*per_coordinate, bounds.child_path(domain), t.context());
