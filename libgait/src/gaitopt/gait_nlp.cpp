@@ -911,13 +911,25 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
                    });
   }
 
-  if (desc.constraints.workspace && !robot.limits.empty()) {
-    struct LimitRow {
-      int phase;
-      Eigen::VectorXd c;
-      double c0;
+  // Rows c·q⁻ + c0 of phase ends (workspace limits, end bounds), with their Jacobians.
+  struct EndStateRow {
+    int phase;
+    Eigen::VectorXd c;
+    double c0;
+  };
+  const auto end_state_rows = [](std::vector<EndStateRow> rows) {
+    return [rows](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+      const auto& st = c.cl->state_layout();
+      for (size_t r = 0; r < rows.size(); ++r) {
+        const PhaseEvaluation& ph = e.phases[static_cast<size_t>(rows[r].phase)];
+        g[static_cast<Eigen::Index>(r)] = rows[r].c.dot(ph.x_minus.segment(st.q_offset, c.n)) + rows[r].c0;
+        if (J) J->row(static_cast<Eigen::Index>(r)) = rows[r].c.transpose() * ph.d_minus.middleRows(st.q_offset, c.n);
+      }
     };
-    std::vector<LimitRow> rows;
+  };
+
+  if (desc.constraints.workspace && !robot.limits.empty()) {
+    std::vector<EndStateRow> rows;
     std::vector<double> lo, hi, scale;
     for (int k = 0; k < K; ++k) {
       const auto pinned = pinned_coordinates(cl.plant(), C.phases[static_cast<size_t>(k)].hybrid_domain);
@@ -934,22 +946,11 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
       }
     }
     add_constraint("workspace", to_vector(lo), to_vector(hi), to_vector(scale), C.all_dependencies(),
-                   [rows](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
-                     const auto& st = c.cl->state_layout();
-                     for (size_t r = 0; r < rows.size(); ++r) {
-                       const PhaseEvaluation& ph = e.phases[static_cast<size_t>(rows[r].phase)];
-                       g[static_cast<Eigen::Index>(r)] = rows[r].c.dot(ph.x_minus.segment(st.q_offset, c.n)) + rows[r].c0;
-                       if (J) J->row(static_cast<Eigen::Index>(r)) = rows[r].c.transpose() * ph.d_minus.middleRows(st.q_offset, c.n);
-                     }
-                   });
+                   end_state_rows(std::move(rows)));
   }
 
   if (!desc.constraints.end_bounds.empty()) {
-    struct EndRow {
-      int phase;
-      int coordinate;
-    };
-    std::vector<EndRow> rows;
+    std::vector<EndStateRow> rows;
     std::vector<double> lo, hi, scale;
     for (const EndBound& b : desc.constraints.end_bounds) {
       int phase = -1;
@@ -957,20 +958,13 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
         if (C.phases[static_cast<size_t>(k)].hybrid_domain == b.hybrid_domain && C.phases[static_cast<size_t>(k)].last_of_domain)
           phase = k;
       if (phase < 0) throw ConfigError("optimisation.constraints.end_bounds: domain '" + b.domain + "' is not part of the step");
-      rows.push_back({phase, b.coordinate_index});
+      rows.push_back({phase, Eigen::VectorXd::Unit(n, b.coordinate_index), 0.0});
       lo.push_back(b.lower);
       hi.push_back(b.upper);
       scale.push_back(sc.coordinate[b.coordinate_index]);
     }
     add_constraint("end_bounds", to_vector(lo), to_vector(hi), to_vector(scale), C.all_dependencies(),
-                   [rows](const Core& c, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
-                     const auto& st = c.cl->state_layout();
-                     for (size_t r = 0; r < rows.size(); ++r) {
-                       const PhaseEvaluation& ph = e.phases[static_cast<size_t>(rows[r].phase)];
-                       g[static_cast<Eigen::Index>(r)] = ph.x_minus[st.q_offset + rows[r].coordinate];
-                       if (J) J->row(static_cast<Eigen::Index>(r)) = ph.d_minus.row(st.q_offset + rows[r].coordinate);
-                     }
-                   });
+                   end_state_rows(std::move(rows)));
   }
 
   // ---- cost ----
