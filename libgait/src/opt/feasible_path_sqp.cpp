@@ -5,7 +5,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <limits>
 #include <string>
 #include <vector>
 
@@ -417,17 +416,18 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
       // through this iterate's Jacobian removes at the price of a few constraint evaluations;
       // Levenberg–Marquardt, a Jacobian per iteration, is the fallback.
       detail::Restoration restored;
-      restored.outcome = detail::RestorationOutcome::stalled;
-      restored.violation = std::numeric_limits<double>::infinity();
-      if (settings.max_correction_steps > 0)
+      bool use_lm = true;
+      std::string corrections = "none";
+      if (settings.max_correction_steps > 0) {
         restored = detail::restore_with_fixed_jacobian(session, trial, J, tol, settings.max_correction_steps);
-      // Where the corrections stalled far from the constraints the step was too long for their
-      // curvature; a shorter one is cheaper than lm's Jacobians (which failed on such steps).
-      const std::string corrections = restored.message;
-      const bool near = restored.violation <= kLmRestorationReach * tol;
-      if ((restored.outcome == detail::RestorationOutcome::stalled ||
-           restored.outcome == detail::RestorationOutcome::iteration_limit) &&
-          (near || settings.max_correction_steps == 0))
+        corrections = restored.message;
+        // Where the corrections stalled far from the constraints the step was too long for their
+        // curvature; a shorter one is cheaper than lm's Jacobians (which failed on such steps).
+        use_lm = (restored.outcome == detail::RestorationOutcome::stalled ||
+                  restored.outcome == detail::RestorationOutcome::iteration_limit) &&
+                 restored.violation <= kLmRestorationReach * tol;
+      }
+      if (use_lm)
         restored = detail::restore_feasibility(session, trial, settings.lm, tol, settings.max_restoration_iterations, false);
       if (restored.outcome == detail::RestorationOutcome::stopped)
         return finish(stopped_status(), "stopped at a feasible iterate", iteration);
