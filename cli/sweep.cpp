@@ -194,7 +194,7 @@ SpeedOutcome solve_speed(const gaitopt::OptimisationProblem& problem, double spe
     for (const auto& c : result.acceptance.checks)
       if (!c.passed) failed_checks += (failed_checks.empty() ? " " : "; ") + c.name + " (" + c.detail + ")";
     if (!outcome.converged) {
-      outcome.failure.status = std::string(opt::to_string(s.status));
+      outcome.failure.status = outcome.solve_status;
       outcome.failure.reason = "solver " + s.solver + " ended with " + outcome.failure.status + " (" +
                                s.solver_status + ") after " + std::to_string(s.iterations) + " iterations" +
                                (s.message.empty() ? "" : ": " + s.message);
@@ -370,7 +370,6 @@ int run_sweep(const SweepOptions& o) {
   if (o.jobs < 1) throw ConfigError("--jobs must be >= 1");
   // Load before spawning: a bad problem file is reported once, with its own exit code.
   const gaitopt::OptimisationProblem problem = gaitopt::load_optimisation_problem(o.problem);
-  const std::unique_ptr<opt::Solver> solver_check = solvers::make_solver(o.solver.value_or(problem.description.solver.name));
   // Read here, before any worker starts: a bad table is one error with its own exit code.
   std::optional<gaitopt::GaitPoint> init;
   if (!o.init.empty()) init = gaitopt::gait_from_table(io::read_gait_table(o.init), *problem.closed_loop);
