@@ -151,6 +151,16 @@ Eigen::MatrixXd working_matrix(const std::vector<WorkingRow>& working, const Eig
   return A;
 }
 
+// The working rows' multipliers scattered onto the m constraint rows (bounds dropped: they
+// multiply constant rows, which the Lagrangian's gradient does not see change).
+Eigen::VectorXd constraint_row_multipliers(const std::vector<WorkingRow>& working, const Eigen::VectorXd& multipliers,
+                                           Eigen::Index m) {
+  Eigen::VectorXd rows = Eigen::VectorXd::Zero(m);
+  for (size_t k = 0; k < working.size(); ++k)
+    if (!working[k].bound) rows[working[k].index] += multipliers[static_cast<Eigen::Index>(k)];
+  return rows;
+}
+
 void dense_jacobian(const std::vector<JacobianEntry>& structure, const Eigen::VectorXd& values, Eigen::MatrixXd& J) {
   J.setZero();
   for (size_t k = 0; k < structure.size(); ++k) J(structure[k].row, structure[k].col) = values[static_cast<Eigen::Index>(k)];
@@ -174,9 +184,7 @@ Refresh refresh_reduced_hessian(SolveSession& session, const Eigen::VectorXd& z,
   if (A.rows() > 0) {
     const WorkingSvd svd(A);
     Z = svd.Z;
-    const Eigen::VectorXd nu = svd.multipliers(gradient);
-    for (size_t k = 0; k < working.size(); ++k)
-      if (!working[k].bound) row_multipliers[working[k].index] += nu[static_cast<Eigen::Index>(k)];
+    row_multipliers = constraint_row_multipliers(working, svd.multipliers(gradient), m);
   }
   if (Z.cols() == 0) return Refresh::skipped;
   const Eigen::VectorXd &lower = session.z_lower(), &upper = session.z_upper();
@@ -373,10 +381,7 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
     ModelStep model = model_step(radius);
     const Step& qp = model.qp;
     // Multipliers of every constraint row, for the Lagrangian's gradient.
-    row_multipliers_previous = Eigen::VectorXd::Zero(m);
-    for (size_t k = 0; k < model.working.size(); ++k)
-      if (!model.working[k].bound)
-        row_multipliers_previous[model.working[k].index] += qp.multipliers[static_cast<Eigen::Index>(k)];
+    row_multipliers_previous = constraint_row_multipliers(model.working, qp.multipliers, m);
     const double gradient_scale = std::max(1.0, gradient.cwiseAbs().maxCoeff());
     // Where no further progress can be made: acceptable if the projected gradient is small enough.
     const auto stalled = [&](const std::string& why) {
