@@ -201,7 +201,7 @@ Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& 
   const Eigen::Index n = session.num_variables(), m = session.num_constraints();
   const Eigen::VectorXd &lower = session.z_lower(), &upper = session.z_upper();
   const Eigen::VectorXd &g_lower = session.g_lower(), &g_upper = session.g_upper();
-  Eigen::VectorXd g(m), v(m), active(m);
+  Eigen::VectorXd g(m), v(m);
   auto finish = [&](RestorationOutcome outcome, const std::string& why, int count) {
     return restoration(outcome, why, count, v);
   };
@@ -210,8 +210,8 @@ Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& 
     v.setConstant(m, std::nan(""));
     return finish(RestorationOutcome::evaluation_error, "the constraints cannot be evaluated at the trial point", 0);
   }
-  scaled_violation(g, g_lower, g_upper, v, &active);
-  Eigen::VectorXd trial(n), g_trial(m), v_trial(m), active_trial(m);
+  scaled_violation(g, g_lower, g_upper, v);
+  Eigen::VectorXd trial(n), v_trial(m);
   for (int step = 0;; ++step) {
     const double largest = m > 0 ? v.cwiseAbs().maxCoeff() : 0.0;
     if (const auto end = ending(session, largest, tolerance, step >= max_steps, "step limit"))
@@ -219,7 +219,7 @@ Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& 
     // Rows to correct: every equality (held at its value) and every violated inequality.
     std::vector<Eigen::Index> rows;
     for (Eigen::Index i = 0; i < m; ++i)
-      if (g_lower[i] == g_upper[i] || active[i] != 0.0) rows.push_back(i);
+      if (g_lower[i] == g_upper[i] || v[i] != 0.0) rows.push_back(i);
     Eigen::MatrixXd A(static_cast<Eigen::Index>(rows.size()), n);
     Eigen::VectorXd r(A.rows());
     for (Eigen::Index k = 0; k < A.rows(); ++k) {
@@ -236,21 +236,19 @@ Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& 
       }
     if (held) correction = A.completeOrthogonalDecomposition().solve(-r);
     trial = (z + correction).cwiseMax(lower).cwiseMin(upper);
-    if (!session.constraints(trial.data(), g_trial.data())) {
+    if (!session.constraints(trial.data(), g.data())) {
       if (session.stop_reason() == SolveSession::StopReason::evaluation_error)
         return finish(RestorationOutcome::evaluation_error, "evaluation failed at a corrected point", step);
       return finish(RestorationOutcome::stalled, "a corrected point does not simulate", step);
     }
-    scaled_violation(g_trial, g_lower, g_upper, v_trial, &active_trial);
+    scaled_violation(g, g_lower, g_upper, v_trial);
     if (!(v_trial.cwiseAbs().maxCoeff() <= 0.5 * largest))
       return finish(RestorationOutcome::stalled,
                     "stalled: a correction through the fixed Jacobian left the violation at " +
                         scientific(v_trial.cwiseAbs().maxCoeff()) + " from " + scientific(largest),
                     step);
     z = trial;
-    g = g_trial;
     v = v_trial;
-    active = active_trial;
   }
 }
 
