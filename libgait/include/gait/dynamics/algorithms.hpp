@@ -74,12 +74,12 @@ template <class S>
 const VectorX<S>& nonlinear_effects(const Model& model, Data<S>& data, const InVector<S>& q,
                                     const InVector<S>& v);
 /// Joint-space mass matrix M(q) (nv × nv, full symmetric), composite-rigid-body algorithm.
-/// Writes data.M (and parent_to_body, composite_inertia; not data.world_to_body).
+/// Writes data.M (and parent_to_body, world_to_body, composite_inertia).
 template <class S>
 const MatrixX<S>& crba(const Model& model, Data<S>& data, const InVector<S>& q);
 /// Forward dynamics (articulated-body algorithm): v̇ = M(q)⁻¹ (τ − C(q, v) v − G(q)) (nv).
 /// Writes data.ddq (and placements, velocities, the articulated quantities, data.a_gravity =
-/// the body accelerations minus gravity). Like crba it does not update data.world_to_body.
+/// the body accelerations minus gravity). It does not update data.world_to_body.
 template <class S>
 const VectorX<S>& aba(const Model& model, Data<S>& data, const InVector<S>& q, const InVector<S>& v,
                       const InVector<S>& tau);

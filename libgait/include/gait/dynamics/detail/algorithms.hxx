@@ -5,6 +5,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "gait/numerics/constant_product.hpp"
+
 namespace gait::dynamics {
 namespace detail {
 
@@ -90,9 +92,12 @@ void kinematics_pass(const Model& model, Data<S>& data, const VectorX<S>& q, con
     const spatial::Transform<S>& XJ = data.joint_transform[iu];
     X.r = body.placement.r.template cast<S>();
     if (body.placement_rotates) {
-      const spatial::Mat3<S> ET = body.placement.E.template cast<S>();
-      X.E.noalias() = XJ.E * ET;
-      if (body.joint != JointType::revolute) X.r.noalias() += ET.transpose() * XJ.r;
+      numerics::times_constant(XJ.E, body.placement.E, X.E);
+      if (body.joint != JointType::revolute) {
+        spatial::Vec3<S> offset;
+        numerics::constant_transpose_times(body.placement.E, XJ.r, offset);
+        X.r += offset;
+      }
     } else {
       X.E = XJ.E;
       if (body.joint != JointType::revolute) X.r += XJ.r;
@@ -142,9 +147,10 @@ void rnea_pass(const Model& model, Data<S>& data, const VectorX<S>& q, const Vec
   acceleration_pass(model, data, a, spatial::Vec6<S>(-spatial_gravity<S>(model)), data.a_gravity);
   for (int i = 1; i < model.num_bodies(); ++i) {
     const auto iu = static_cast<std::size_t>(i);
-    const auto& I = model.body(i).spatial_inertia.template cast<S>();
-    const spatial::Vec6<S> momentum = I * data.v[iu];
-    data.f[iu].noalias() = I * data.a_gravity[iu];
+    const Eigen::Matrix<double, 6, 6>& I = model.body(i).spatial_inertia;
+    spatial::Vec6<S> momentum;
+    numerics::constant_times(I, data.v[iu], momentum);
+    numerics::constant_times(I, data.a_gravity[iu], data.f[iu]);
     data.f[iu] += spatial::cross_force<S>(data.v[iu], momentum);
   }
   for (int i = model.num_bodies() - 1; i >= 1; --i) {
@@ -300,7 +306,8 @@ const VectorX<S>& nonlinear_effects(const Model& model, Data<S>& data, const InV
 template <class S>
 const MatrixX<S>& crba(const Model& model, Data<S>& data, const InVector<S>& q) {
   detail::require_size("crba", "q", model.nq(), q.size());
-  detail::kinematics_pass<S>(model, data, q, nullptr, false);
+  // World placements too: callers go on to point Jacobians at the same q (a robot's boom).
+  detail::kinematics_pass<S>(model, data, q, nullptr, true);
   for (int i = 1; i < model.num_bodies(); ++i)
     data.composite_inertia[static_cast<std::size_t>(i)] = model.body(i).spatial_inertia.template cast<S>();
   data.M.setZero(model.nv(), model.nv());
@@ -397,9 +404,10 @@ const VectorX<S>& aba(const Model& model, Data<S>& data, const InVector<S>& q, c
   detail::kinematics_pass<S>(model, data, q, &v, false);
   for (int i = 1; i < model.num_bodies(); ++i) {
     const auto iu = static_cast<std::size_t>(i);
-    const auto& I = model.body(i).spatial_inertia.template cast<S>();
-    data.articulated_inertia[iu] = I;
-    const spatial::Vec6<S> momentum = I * data.v[iu];
+    const Eigen::Matrix<double, 6, 6>& I = model.body(i).spatial_inertia;
+    data.articulated_inertia[iu] = I.template cast<S>();
+    spatial::Vec6<S> momentum;
+    numerics::constant_times(I, data.v[iu], momentum);
     data.articulated_bias[iu] = spatial::cross_force<S>(data.v[iu], momentum);
   }
   for (int i = model.num_bodies() - 1; i >= 1; --i) {

@@ -4,6 +4,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "gait/numerics/constant_product.hpp"
+
 namespace gait::robot {
 
 namespace detail {
@@ -25,7 +27,7 @@ void require_point(const Robot& robot, const char* function, int point) {
 template <class S>
 void set_linkage_configuration(const Robot& robot, RobotData<S>& data, const VectorX<S>& q) {
   require_size<S>("robot", "q", q.size(), robot.num_coordinates());
-  data.q_link.noalias() = data.transmission * q;
+  numerics::constant_times(robot.transmission(), q, data.q_link);
   data.q_link += data.transmission_offset;
 }
 
@@ -33,7 +35,7 @@ template <class S>
 void set_linkage_state(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq) {
   set_linkage_configuration<S>(robot, data, q);
   require_size<S>("robot", "dq", dq.size(), robot.num_coordinates());
-  data.dq_link.noalias() = data.transmission * dq;
+  numerics::constant_times(robot.transmission(), dq, data.dq_link);
 }
 
 /// Is the spring engaged at deflection s? Bilateral springs always are.
@@ -65,7 +67,7 @@ void point_jacobian(const Robot& robot, RobotData<S>& data, const VectorX<S>& q,
   detail::require_point<S>(robot, "point_jacobian", point);
   detail::set_linkage_configuration<S>(robot, data, q);
   dynamics::point_jacobian<S>(robot.linkage(), data.linkage, data.q_link, point, data.link_jacobian);
-  J.noalias() = data.link_jacobian * data.transmission;
+  numerics::times_constant(data.link_jacobian, robot.transmission(), J);
 }
 
 template <class S>
@@ -73,9 +75,11 @@ void planar_point_jacobian(const Robot& robot, RobotData<S>& data, const VectorX
   detail::require_point<S>(robot, "planar_point_jacobian", point);
   detail::set_linkage_configuration<S>(robot, data, q);
   dynamics::point_jacobian<S>(robot.linkage(), data.linkage, data.q_link, point, data.link_jacobian);
+  Matrix3X<S> full;
+  numerics::times_constant(data.link_jacobian, robot.transmission(), full);
   J.resize(2, robot.num_coordinates());
-  J.row(0).noalias() = data.link_jacobian.row(0) * data.transmission;
-  J.row(1).noalias() = data.link_jacobian.row(2) * data.transmission;
+  J.row(0) = full.row(0);
+  J.row(1) = full.row(2);
 }
 
 template <class S>
@@ -108,12 +112,16 @@ template <class S>
 const MatrixX<S>& mass_matrix(const Robot& robot, RobotData<S>& data, const VectorX<S>& q) {
   detail::set_linkage_configuration<S>(robot, data, q);
   const MatrixX<S>& M = dynamics::crba<S>(robot.linkage(), data.linkage, data.q_link);
-  data.mass_matrix.noalias() = data.transmission.transpose() * M * data.transmission;
-  data.mass_matrix += robot.rotor_inertia().template cast<S>();
+  MatrixX<S> MT;
+  numerics::times_constant(M, robot.transmission(), MT);
+  numerics::constant_transpose_times(robot.transmission(), MT, data.mass_matrix);
+  numerics::add_constant(data.mass_matrix, robot.rotor_inertia());
   if (robot.description().boom && robot.description().boom->translational_mass > 0.0) {
     const BoomDescription& boom = *robot.description().boom;
-    dynamics::point_jacobian<S>(robot.linkage(), data.linkage, data.q_link, boom.point_index, data.link_jacobian);
-    const Matrix3X<S> J = data.link_jacobian * data.transmission;
+    dynamics::detail::point_jacobian_from_placements<S>(robot.linkage(), data.linkage, boom.point_index,
+                                                        data.link_jacobian);  // crba's placements
+    Matrix3X<S> J;
+    numerics::times_constant(data.link_jacobian, robot.transmission(), J);
     data.mass_matrix.noalias() += S(boom.translational_mass) * J.transpose() * J;
   }
   return data.mass_matrix;
@@ -156,17 +164,26 @@ const VectorX<S>& bias_forces(const Robot& robot, RobotData<S>& data, const Vect
   const dynamics::Model& model = robot.linkage();
   // Gravity alone (v = 0), then the velocity products as the rest of the nonlinear effects.
   const VectorX<S> zero = VectorX<S>::Zero(robot.num_linkage_coordinates());
-  data.gravity.noalias() = data.transmission.transpose() * dynamics::nonlinear_effects<S>(model, data.linkage, data.q_link, zero);
-  data.coriolis.noalias() = data.transmission.transpose() * dynamics::nonlinear_effects<S>(model, data.linkage, data.q_link, data.dq_link);
+  numerics::constant_transpose_times(robot.transmission(), dynamics::nonlinear_effects<S>(model, data.linkage, data.q_link, zero),
+                                     data.gravity);
+  numerics::constant_transpose_times(robot.transmission(),
+                                     dynamics::nonlinear_effects<S>(model, data.linkage, data.q_link, data.dq_link),
+                                     data.coriolis);
   data.coriolis -= data.gravity;
   if (robot.description().boom) {
+    // The pass at (q, q̇) just above left the placements and velocities in data.linkage: the
+    // boom point's Jacobian and J̇ v need no kinematics pass of their own.
     const BoomDescription& boom = *robot.description().boom;
-    dynamics::point_jacobian<S>(model, data.linkage, data.q_link, boom.point_index, data.link_jacobian);
-    const Matrix3X<S> J = data.link_jacobian * data.transmission;
-    const Vector3<S> g = model.gravity().template cast<S>();
-    data.gravity.noalias() -= S(boom.weight_mass) * (J.transpose() * g);
+    dynamics::detail::point_jacobian_from_placements<S>(model, data.linkage, boom.point_index, data.link_jacobian);
+    Matrix3X<S> J;
+    numerics::times_constant(data.link_jacobian, robot.transmission(), J);
+    const Eigen::MatrixXd weight = boom.weight_mass * model.gravity();
+    Eigen::Matrix<S, 1, Eigen::Dynamic> weight_torque;  // (Jᵀ m g)ᵀ
+    numerics::constant_transpose_times(weight, J, weight_torque);
+    data.gravity -= weight_torque.transpose();
     if (boom.translational_mass > 0.0) {
-      const Vector3<S> jdot_v = dynamics::point_jdot_v<S>(model, data.linkage, data.q_link, data.dq_link, boom.point_index);
+      dynamics::detail::acceleration_pass<S>(model, data.linkage, nullptr, spatial::Vec6<S>::Zero(), data.linkage.a);
+      const Vector3<S> jdot_v = dynamics::point_acceleration<S>(model, data.linkage, boom.point_index);
       data.coriolis.noalias() += S(boom.translational_mass) * (J.transpose() * jdot_v);
     }
   }
