@@ -137,5 +137,7 @@ template void planar_point_jacobian<double>(const Robot&, RobotData<double>&, co
                                             Matrix2X<double>&);
 template Vector3<double> point_jdot_dq<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
                                                const VectorX<double>&, int);
+template void point_kinematics<double>(const Robot&, RobotData<double>&, const VectorX<double>&, const VectorX<double>&,
+                                       int, Vector3<double>&, Matrix3X<double>&, Vector3<double>&);
 
 }  // namespace gait::robot

@@ -145,6 +145,11 @@ void planar_point_jacobian(const Robot& robot, RobotData<S>& data, const VectorX
 template <class S>
 Vector3<S> point_jdot_dq(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq,
                          int point);
+/// point_position, point_jacobian and point_jdot_dq together, from one kinematics pass (what a
+/// contact constraint needs).
+template <class S>
+void point_kinematics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq, int point,
+                      Vector3<S>& position, Matrix3X<S>& J, Vector3<S>& jdot_dq);
 
 }  // namespace gait::robot
 

@@ -72,9 +72,7 @@ void constraint_kinematics(const HybridModel& model, const std::vector<Constrain
       continue;
     }
     if (row.point != cached_point) {
-      robot::point_jacobian<S>(robot, data.robot, q, row.point, J);
-      jdot_dq = robot::point_jdot_dq<S>(robot, data.robot, q, dq, row.point);
-      position = robot::point_position<S>(robot, data.robot, q, row.point);
+      robot::point_kinematics<S>(robot, data.robot, q, dq, row.point, position, J, jdot_dq);
       cached_point = row.point;
     }
     data.constraint_jacobian.row(r) = J.row(row.axis);

@@ -109,6 +109,21 @@ Vector3<S> point_jdot_dq(const Robot& robot, RobotData<S>& data, const VectorX<S
 }
 
 template <class S>
+void point_kinematics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq, int point,
+                      Vector3<S>& position, Matrix3X<S>& J, Vector3<S>& jdot_dq) {
+  detail::require_point<S>(robot, "point_kinematics", point);
+  detail::set_linkage_state<S>(robot, data, q, dq);
+  const dynamics::Model& model = robot.linkage();
+  dynamics::forward_kinematics<S>(model, data.linkage, data.q_link, data.dq_link);
+  position = dynamics::point_position<S>(model, data.linkage, point);
+  dynamics::detail::point_jacobian_from_placements<S>(model, data.linkage, point, data.link_jacobian);
+  numerics::times_constant(data.link_jacobian, robot.transmission(), J);
+  // As point_jdot_dq: the acceleration at v̇ = 0 (T is constant).
+  dynamics::detail::acceleration_pass<S>(model, data.linkage, nullptr, spatial::Vec6<S>::Zero(), data.linkage.a);
+  jdot_dq = dynamics::point_acceleration<S>(model, data.linkage, point);
+}
+
+template <class S>
 const MatrixX<S>& mass_matrix(const Robot& robot, RobotData<S>& data, const VectorX<S>& q) {
   detail::set_linkage_configuration<S>(robot, data, q);
   const MatrixX<S>& M = dynamics::crba<S>(robot.linkage(), data.linkage, data.q_link);
@@ -262,5 +277,8 @@ extern template void planar_point_jacobian<double>(const Robot&, RobotData<doubl
                                                    Matrix2X<double>&);
 extern template Vector3<double> point_jdot_dq<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
                                                       const VectorX<double>&, int);
+extern template void point_kinematics<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
+                                              const VectorX<double>&, int, Vector3<double>&, Matrix3X<double>&,
+                                              Vector3<double>&);
 
 }  // namespace gait::robot
