@@ -5,8 +5,9 @@
 //
 // Counters: real_time_factor = simulated time / CPU time of one run; steps, rhs = CVODES work per
 // run; columns = sensitivity columns (n + np). After the benchmarks a table prints the CPU-time
-// ratio central differences / exact sensitivities measured in this run (target ≥ 5) and the
-// agreement of the two Jacobians.
+// ratio central differences / exact sensitivities measured in this run (target ≥ 5), the
+// agreement of the two Jacobians, and the cost of central differences at rel_tol 1e-12 (still less
+// accurate than exact sensitivities at 1e-8).
 //
 // Run: build/bin/bench_hzd [--benchmark_min_time=2]
 #include <benchmark/benchmark.h>
@@ -114,6 +115,24 @@ void BM_MabelStepCentralDifferences(benchmark::State& state) {
 }
 BENCHMARK(BM_MabelStepCentralDifferences)->Unit(benchmark::kMillisecond)->Iterations(1);
 
+/// The central differences of one run at rel_tol 1e-12, for the accuracy comparison at the end.
+sim::StepJacobians& tight_differences() {
+  static sim::StepJacobians j;
+  return j;
+}
+
+/// Central differences with the integration tightened to rel_tol 1e-12: what it costs to bring
+/// them nearer the accuracy that exact sensitivities have at 1e-8 (compared at the end).
+void BM_MabelStepCentralDifferencesTight(benchmark::State& state) {
+  const Setup& s = setup();
+  const double c0 = cpu_seconds();
+  for (auto _ : state)
+    tight_differences() = sim::finite_difference_step_jacobians(*s.problem.closed_loop, s.domain, 0.0, s.x0, s.p(),
+                                                                s.step(), options(1e-12, false), 1e-5);
+  cpu_per_call()["central differences 1e-12"] = (cpu_seconds() - c0) / static_cast<double>(state.iterations());
+}
+BENCHMARK(BM_MabelStepCentralDifferencesTight)->Unit(benchmark::kMillisecond)->Iterations(1);
+
 void BM_Flow(benchmark::State& state) {
   const Setup& s = setup();
   Eigen::VectorXd xdot;
@@ -209,6 +228,13 @@ void print_summary() {
   std::printf("  against exact sensitivities at rel_tol 1e-11, max relative difference on entries > 1e-4 of their row:\n");
   std::printf("    exact sensitivities       %.2e\n", worst_relative_difference(a, reference));
   std::printf("    central differences h=1e-5 %.2e\n", worst_relative_difference(b, reference));
+  const auto tight = m.find("central differences 1e-12");
+  if (tight != m.end()) {
+    std::printf("    central differences h=1e-5 at rel_tol 1e-12: %.2e\n",
+                worst_relative_difference(tight_differences(), reference));
+    std::printf("  central differences at rel_tol 1e-12 / exact sensitivities at 1e-8 = %.1f\n",
+                tight->second / exact->second);
+  }
 }
 
 }  // namespace
