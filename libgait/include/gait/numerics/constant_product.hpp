@@ -50,19 +50,7 @@ void constant_times(const Eigen::MatrixBase<DerivedA>& A, const Eigen::MatrixBas
 template <class DerivedA, class DerivedB, class DerivedOut>
 void constant_transpose_times(const Eigen::MatrixBase<DerivedA>& A, const Eigen::MatrixBase<DerivedB>& B,
                               Eigen::PlainObjectBase<DerivedOut>& out) {
-  using S = typename DerivedOut::Scalar;
-  static_assert(std::is_same_v<typename DerivedA::Scalar, double>, "the constant factor is a double matrix");
-  if constexpr (std::is_same_v<S, double>) {
-    out.noalias() = A.transpose() * B;
-  } else {
-    out.setZero(A.cols(), B.cols());
-    for (Eigen::Index j = 0; j < B.cols(); ++j)
-      for (Eigen::Index k = 0; k < A.rows(); ++k) {
-        const S& b = B(k, j);
-        for (Eigen::Index i = 0; i < A.cols(); ++i)
-          if (A(k, i) != 0.0) detail::add_scaled(out(i, j), A(k, i), b);
-      }
-  }
+  constant_times(A.transpose(), B, out);
 }
 
 /// out = B A.
