@@ -32,6 +32,7 @@ namespace {
 
 double value_of(double x) { return x; }
 double value_of(const ADScalar& x) { return x.value(); }
+double value_of(const ADLoopScalar& x) { return x.value(); }
 
 template <class S>
 S smooth_excess_squared(const S& excess) {
@@ -782,63 +783,79 @@ void ClosedLoop::flow_jacobians(int domain, double, const Eigen::VectorXd& x, co
   const int D = N + M + P;
 
   // Layer 1: the robot's constrained dynamics, differentiated in (q, q̇) only (stack-allocated
-  // derivatives when 2n is small enough).
-  AffineDynamics<ADScalar> dyn;
-  auto widen = [&](const auto& dyn1) {
-    auto widen_vector = [&](const auto& v) {
-      Vector<ADScalar> out(v.size());
-      for (Eigen::Index i = 0; i < v.size(); ++i) out[i] = ad_widen(v[i], D);
-      return out;
+  // derivatives when 2n is small enough), widened to the D directions of layer 2.
+  // Layer 2: the controller, differentiated in (q, q̇), the memory and the active parameters
+  // (stack-allocated derivatives when D is small enough).
+  auto layers = [&](auto loop_tag) {
+    using L = decltype(loop_tag);
+    AffineDynamics<L> dyn;
+    auto widen = [&](const auto& dyn1) {
+      auto widen_scalar = [&](const auto& x) {
+        typename L::DerType d = L::DerType::Zero(D);
+        if (x.derivatives().size() > 0) d.head(x.derivatives().size()) = x.derivatives();
+        return L(x.value(), d);
+      };
+      auto widen_vector = [&](const auto& v) {
+        Vector<L> out(v.size());
+        for (Eigen::Index i = 0; i < v.size(); ++i) out[i] = widen_scalar(v[i]);
+        return out;
+      };
+      auto widen_matrix = [&](const auto& m) {
+        Matrix<L> out(m.rows(), m.cols());
+        for (Eigen::Index i = 0; i < m.size(); ++i) out(i) = widen_scalar(m(i));
+        return out;
+      };
+      dyn.ddq_drift = widen_vector(dyn1.ddq_drift);
+      dyn.ddq_input = widen_matrix(dyn1.ddq_input);
+      dyn.lambda_drift = widen_vector(dyn1.lambda_drift);
+      dyn.lambda_input = widen_matrix(dyn1.lambda_input);
     };
-    auto widen_matrix = [&](const auto& m) {
-      Matrix<ADScalar> out(m.rows(), m.cols());
-      for (Eigen::Index i = 0; i < m.size(); ++i) out(i) = ad_widen(m(i), D);
-      return out;
+    auto layer1 = [&](auto scalar_tag) {
+      using A = decltype(scalar_tag);
+      Vector<A> q1(n), dq1(n);
+      for (int k = 0; k < n; ++k) {
+        q1[k] = A(x[k], N, k);
+        dq1[k] = A(x[n + k], N, n + k);
+      }
+      AffineDynamics<A> dyn1;
+      I.plant->dynamics(dd.hybrid, q1, dq1, dyn1);
+      widen(dyn1);
     };
-    dyn.ddq_drift = widen_vector(dyn1.ddq_drift);
-    dyn.ddq_input = widen_matrix(dyn1.ddq_input);
-    dyn.lambda_drift = widen_vector(dyn1.lambda_drift);
-    dyn.lambda_input = widen_matrix(dyn1.lambda_input);
-  };
-  auto layer1 = [&](auto scalar_tag) {
-    using A = decltype(scalar_tag);
-    Vector<A> q1(n), dq1(n);
+    if (N <= kMaxPlantDirections)
+      layer1(ADPlantScalar());
+    else
+      layer1(ADScalar());
+
+    Vector<L> q(n), dq(n), memory(M), pa(p.size());
     for (int k = 0; k < n; ++k) {
-      q1[k] = A(x[k], N, k);
-      dq1[k] = A(x[n + k], N, n + k);
+      q[k] = L(x[k], D, k);
+      dq[k] = L(x[n + k], D, n + k);
     }
-    AffineDynamics<A> dyn1;
-    I.plant->dynamics(dd.hybrid, q1, dq1, dyn1);
-    widen(dyn1);
+    for (int i = 0; i < M; ++i) memory[i] = L(x[I.state.memory_offset + i], D, N + i);
+    for (Eigen::Index j = 0; j < p.size(); ++j) pa[j] = L(p[j], L::DerType::Zero(D));
+    for (int j = 0; j < P; ++j) {
+      const int index = dd.active_parameters[static_cast<size_t>(j)];
+      pa[index] = L(p[index], D, N + M + j);
+    }
+    CoreResult<L> r;
+    I.core(domain, q, dq, memory, pa, dyn, true, r);
+
+    const int nx = I.state.size;
+    dfdx.setZero(nx, nx);
+    dfdp.setZero(nx, p.size());
+    for (int k = 0; k < n; ++k) dfdx(k, n + k) = 1.0;
+    auto scatter = [&](int row, const L& value) {
+      if (value.derivatives().size() == 0) return;  // a constant
+      dfdx.row(row).head(N + M) = value.derivatives().head(N + M).transpose();
+      for (int j = 0; j < P; ++j) dfdp(row, dd.active_parameters[static_cast<size_t>(j)]) = value.derivatives()[N + M + j];
+    };
+    for (int k = 0; k < n; ++k) scatter(n + k, r.ddq[k]);
+    for (int i = 0; i < I.state.num_accumulators; ++i) scatter(I.state.accumulator_offset + i, r.accumulator_rates[i]);
   };
-  if (N <= kMaxPlantDirections)
-    layer1(ADPlantScalar());
+  if (D <= kMaxLoopDirections)
+    layers(ADLoopScalar());
   else
-    layer1(ADScalar());
-
-  // Layer 2: the controller, differentiated in (q, q̇), the memory and the active parameters.
-  Vector<ADScalar> q(n), dq(n), memory(M), pa(p.size());
-  for (int k = 0; k < n; ++k) {
-    q[k] = ad_variable(x[k], D, k);
-    dq[k] = ad_variable(x[n + k], D, n + k);
-  }
-  for (int i = 0; i < M; ++i) memory[i] = ad_variable(x[I.state.memory_offset + i], D, N + i);
-  for (Eigen::Index j = 0; j < p.size(); ++j) pa[j] = ad_constant(p[j], D);
-  for (int j = 0; j < P; ++j) pa[dd.active_parameters[static_cast<size_t>(j)]] = ad_variable(p[dd.active_parameters[static_cast<size_t>(j)]], D, N + M + j);
-  CoreResult<ADScalar> r;
-  I.core(domain, q, dq, memory, pa, dyn, true, r);
-
-  const int nx = I.state.size;
-  dfdx.setZero(nx, nx);
-  dfdp.setZero(nx, p.size());
-  for (int k = 0; k < n; ++k) dfdx(k, n + k) = 1.0;
-  auto scatter = [&](int row, const ADScalar& value) {
-    const Eigen::VectorXd g = ad_gradient(value, D);
-    dfdx.row(row).head(N + M) = g.head(N + M).transpose();
-    for (int j = 0; j < P; ++j) dfdp(row, dd.active_parameters[static_cast<size_t>(j)]) = g[N + M + j];
-  };
-  for (int k = 0; k < n; ++k) scatter(n + k, r.ddq[k]);
-  for (int i = 0; i < I.state.num_accumulators; ++i) scatter(I.state.accumulator_offset + i, r.accumulator_rates[i]);
+    layers(ADScalar());
 }
 
 int ClosedLoop::num_guards(int domain) const {

@@ -68,6 +68,7 @@ class DecoupledController final : public Controller {
   bool cancels_drift() const override { return cancel_drift_; }
   void output_inputs(const OutputDynamics<double>& d, Vector<double>& u) const override { compute(d, u); }
   void output_inputs(const OutputDynamics<ADScalar>& d, Vector<ADScalar>& u) const override { compute(d, u); }
+  void output_inputs(const OutputDynamics<ADLoopScalar>& d, Vector<ADLoopScalar>& u) const override { compute(d, u); }
 
  private:
   template <class S>

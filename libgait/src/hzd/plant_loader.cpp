@@ -85,7 +85,7 @@ PlantConstraint to_plant(const hybrid::Constraint& c, const robot::RobotDescript
 class HybridModelPlant final : public HybridPlant {
  public:
   explicit HybridModelPlant(hybrid::HybridModel model)
-      : model_(std::move(model)), double_pool_(model_), ad_pool_(model_), ad_plant_pool_(model_) {
+      : model_(std::move(model)), double_pool_(model_), ad_pool_(model_), ad_plant_pool_(model_), ad_loop_pool_(model_) {
     const auto& robot = model_.robot().description();
     for (const auto& d : model_.domains()) {
       PlantDomain pd;
@@ -156,6 +156,11 @@ class HybridModelPlant final : public HybridPlant {
     const robot::Vector3<ADScalar> p = robot::point_position<ADScalar>(model_.robot(), (*lease).robot, q, point);
     return {p[0], p[2]};
   }
+  Eigen::Matrix<ADLoopScalar, 2, 1> point_position(int point, const Vector<ADLoopScalar>& q) const override {
+    auto lease = ad_loop_pool_.take(derivative_size(q));
+    const robot::Vector3<ADLoopScalar> p = robot::point_position<ADLoopScalar>(model_.robot(), (*lease).robot, q, point);
+    return {p[0], p[2]};
+  }
   Eigen::Matrix<double, 2, 1> point_velocity(int point, const Vector<double>& q, const Vector<double>& dq) const override {
     auto lease = double_pool_.take();
     const robot::Vector3<double> v = robot::point_velocity<double>(model_.robot(), (*lease).robot, q, dq, point);
@@ -202,6 +207,7 @@ class HybridModelPlant final : public HybridPlant {
   mutable WorkspacePool<hybrid::HybridData<double>> double_pool_;
   mutable WorkspacePool<hybrid::HybridData<ADScalar>> ad_pool_;
   mutable WorkspacePool<hybrid::HybridData<ADPlantScalar>> ad_plant_pool_;
+  mutable WorkspacePool<hybrid::HybridData<ADLoopScalar>> ad_loop_pool_;
 };
 
 }  // namespace

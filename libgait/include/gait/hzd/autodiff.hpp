@@ -1,8 +1,9 @@
 #pragma once
 /// The forward-mode automatic-differentiation scalar of the closed loop and small helpers.
-/// Derivative vectors are dynamic (Eigen::VectorXd): the closed loop seeds only the directions a
-/// quantity can depend on (the physical state for the robot dynamics, then the physical state,
-/// the correction memory and the active parameter blocks of a domain), so sizes stay small.
+/// Derivative vectors are dynamic: the closed loop seeds only the directions a quantity can depend
+/// on (the physical state for the robot dynamics, then the physical state, the correction memory
+/// and the active parameter blocks of a domain), so sizes stay small, and the flow Jacobians keep
+/// them on the stack (ADPlantScalar, ADLoopScalar) when they fit.
 #include <Eigen/Dense>
 #include <unsupported/Eigen/AutoDiff>
 
@@ -19,6 +20,14 @@ inline constexpr int kMaxPlantDirections = 32;
 using ADPlantScalar =
     Eigen::AutoDiffScalar<Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxPlantDirections, 1>>;
 
+/// Directions of the controller layer of the flow Jacobians (the physical state, the correction
+/// memory and a domain's active parameters: 51–59 for RABBIT and MABEL) up to which it uses
+/// ADLoopScalar: a heap derivative vector per scalar made malloc and free ~17 % of the flow
+/// Jacobians. Larger problems fall back to ADScalar.
+inline constexpr int kMaxLoopDirections = 64;
+using ADLoopScalar =
+    Eigen::AutoDiffScalar<Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxLoopDirections, 1>>;
+
 /// A variable: value v with derivative e_index among num_directions directions.
 inline ADScalar ad_variable(double value, int num_directions, int index) {
   return ADScalar(value, num_directions, index);
@@ -26,13 +35,6 @@ inline ADScalar ad_variable(double value, int num_directions, int index) {
 /// A constant with an explicit all-zero derivative vector of num_directions entries.
 inline ADScalar ad_constant(double value, int num_directions) {
   return ADScalar(value, Eigen::VectorXd::Zero(num_directions));
-}
-/// The same scalar with its derivative vector embedded at `offset` into num_directions zeros.
-template <class AD>
-ADScalar ad_widen(const AD& x, int num_directions, int offset = 0) {
-  Eigen::VectorXd d = Eigen::VectorXd::Zero(num_directions);
-  if (x.derivatives().size() > 0) d.segment(offset, x.derivatives().size()) = x.derivatives();
-  return ADScalar(x.value(), d);
 }
 /// Derivative vector of x padded with zeros to num_directions (an empty derivative is zero).
 inline Eigen::VectorXd ad_gradient(const ADScalar& x, int num_directions) {

@@ -46,6 +46,7 @@ class Controller {
   /// simulator reports as an integrator failure.
   virtual void output_inputs(const OutputDynamics<double>& dynamics, Vector<double>& u_out) const = 0;
   virtual void output_inputs(const OutputDynamics<ADScalar>& dynamics, Vector<ADScalar>& u_out) const = 0;
+  virtual void output_inputs(const OutputDynamics<ADLoopScalar>& dynamics, Vector<ADLoopScalar>& u_out) const = 0;
   /// Whether the closed-loop outputs satisfy ÿ + K_D ẏ/ε + K_P y/ε² = 0 exactly (input–output
   /// linearisation) rather than up to the uncancelled drift.
   virtual bool cancels_drift() const = 0;

@@ -89,6 +89,7 @@ class HybridPlant {
   /// World (x, z) position and velocity of a point (index into description().points).
   virtual Eigen::Matrix<double, 2, 1> point_position(int point, const Vector<double>& q) const = 0;
   virtual Eigen::Matrix<ADScalar, 2, 1> point_position(int point, const Vector<ADScalar>& q) const = 0;
+  virtual Eigen::Matrix<ADLoopScalar, 2, 1> point_position(int point, const Vector<ADLoopScalar>& q) const = 0;
   virtual Eigen::Matrix<double, 2, 1> point_velocity(int point, const Vector<double>& q,
                                                      const Vector<double>& dq) const = 0;
   virtual Eigen::Matrix<ADScalar, 2, 1> point_velocity(int point, const Vector<ADScalar>& q,
