@@ -86,7 +86,6 @@ struct RobotData {
   explicit RobotData(const Robot& robot);
 
   dynamics::Data<S> linkage;
-  MatrixX<S> transmission;         ///< T in the scalar S
   VectorX<S> transmission_offset;  ///< c in the scalar S
   VectorX<S> q_link, dq_link;      ///< T q + c, T q̇ (n_link)
   Matrix3X<S> link_jacobian;       ///< a point Jacobian in linkage coordinates (3 × n_link)

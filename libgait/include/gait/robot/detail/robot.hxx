@@ -50,7 +50,6 @@ bool engaged(const SpringDescription& spring, const S& s) {
 template <class S>
 RobotData<S>::RobotData(const Robot& robot)
     : linkage(robot.linkage()),
-      transmission(robot.transmission().template cast<S>()),
       transmission_offset(robot.transmission_offset().template cast<S>()),
       q_link(VectorX<S>::Zero(robot.num_linkage_coordinates())),
       dq_link(VectorX<S>::Zero(robot.num_linkage_coordinates())),
