@@ -232,6 +232,14 @@ spatial::Vec3<S> point_acceleration(const Model& model, const Data<S>& data, int
 }
 
 namespace detail {
+/// J̇ v of a point from the velocities already in data (forward_kinematics(q, v) done): its
+/// acceleration at v̇ = 0.
+template <class S>
+spatial::Vec3<S> point_jdot_v_from_velocities(const Model& model, Data<S>& data, int point_id) {
+  acceleration_pass<S>(model, data, nullptr, spatial::Vec6<S>::Zero(), data.a);
+  return point_acceleration<S>(model, data, point_id);
+}
+
 /// The point Jacobian from the placements already in data (forward_kinematics done).
 template <class S>
 void point_jacobian_from_placements(const Model& model, const Data<S>& data, int point_id,
@@ -277,8 +285,7 @@ spatial::Vec3<S> point_jdot_v(const Model& model, Data<S>& data, const InVector<
                               int point_id) {
   detail::require_point(model, "point_jdot_v", point_id);
   forward_kinematics<S>(model, data, q, v);
-  detail::acceleration_pass<S>(model, data, nullptr, spatial::Vec6<S>::Zero(), data.a);
-  return point_acceleration<S>(model, data, point_id);
+  return detail::point_jdot_v_from_velocities<S>(model, data, point_id);
 }
 
 template <class S>

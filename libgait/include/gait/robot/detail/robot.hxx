@@ -117,9 +117,7 @@ void point_kinematics(const Robot& robot, RobotData<S>& data, const VectorX<S>& 
   position = dynamics::point_position<S>(model, data.linkage, point);
   dynamics::detail::point_jacobian_from_placements<S>(model, data.linkage, point, data.link_jacobian);
   numerics::times_constant(data.link_jacobian, robot.transmission(), J);
-  // As point_jdot_dq: the acceleration at v̇ = 0 (T is constant).
-  dynamics::detail::acceleration_pass<S>(model, data.linkage, nullptr, spatial::Vec6<S>::Zero(), data.linkage.a);
-  jdot_dq = dynamics::point_acceleration<S>(model, data.linkage, point);
+  jdot_dq = dynamics::detail::point_jdot_v_from_velocities<S>(model, data.linkage, point);  // T is constant
 }
 
 template <class S>
@@ -191,13 +189,12 @@ const VectorX<S>& bias_forces(const Robot& robot, RobotData<S>& data, const Vect
     dynamics::detail::point_jacobian_from_placements<S>(model, data.linkage, boom.point_index, data.link_jacobian);
     Matrix3X<S> J;
     numerics::times_constant(data.link_jacobian, robot.transmission(), J);
-    const Eigen::MatrixXd weight = boom.weight_mass * model.gravity();
+    const Eigen::Vector3d weight = boom.weight_mass * model.gravity();
     Eigen::Matrix<S, 1, Eigen::Dynamic> weight_torque;  // (Jᵀ m g)ᵀ
     numerics::constant_transpose_times(weight, J, weight_torque);
     data.gravity -= weight_torque.transpose();
     if (boom.translational_mass > 0.0) {
-      dynamics::detail::acceleration_pass<S>(model, data.linkage, nullptr, spatial::Vec6<S>::Zero(), data.linkage.a);
-      const Vector3<S> jdot_v = dynamics::point_acceleration<S>(model, data.linkage, boom.point_index);
+      const Vector3<S> jdot_v = dynamics::detail::point_jdot_v_from_velocities<S>(model, data.linkage, boom.point_index);
       data.coriolis.noalias() += S(boom.translational_mass) * (J.transpose() * jdot_v);
     }
   }
