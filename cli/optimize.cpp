@@ -37,12 +37,23 @@ struct OptimizeOptions {
   std::optional<int> max_iterations;
   std::string derivatives;
   bool derivative_test = false;
+  std::optional<double> derivative_test_step;
+  std::optional<double> rel_tol, abs_tol;
   bool json = false;
   bool quiet = false;
 };
 
 int run(const OptimizeOptions& o) {
   gaitopt::OptimisationProblem problem = gaitopt::load_optimisation_problem(o.problem);
+  if (o.rel_tol) problem.description.simulation.rel_tol = *o.rel_tol;
+  if (o.abs_tol) problem.description.simulation.abs_tol = *o.abs_tol;
+  if (o.derivative_test_step) {
+    if (!o.derivative_test) throw ConfigError("--derivative-test-step needs --derivative-test");
+    gaitopt::SolverSettings& settings = problem.description.solver;
+    const std::string solver = o.solver.value_or(settings.name);
+    (solver == settings.name ? settings.options : settings.options_by_solver[solver])["derivative_test_perturbation"] =
+        *o.derivative_test_step;
+  }
   const double speed = o.speed.value_or(problem.description.speed);
   if (!(speed > 0.0)) throw ConfigError("--speed must be > 0 m/s");
   gaitopt::OptimiseOptions options = optimise_options(o.solver, o.max_time, o.max_iterations, o.derivatives);
@@ -176,6 +187,13 @@ void register_optimize(CLI::App& app, Commands& commands) {
   sub->add_option("--derivatives", options->derivatives, "exact (default), forward or central finite differences")
       ->check(CLI::IsMember({"exact", "forward", "central"}));
   sub->add_flag("--derivative-test", options->derivative_test, "Run Ipopt's derivative checker at the initial point");
+  sub->add_option("--derivative-test-step", options->derivative_test_step,
+                  "Relative step of the checker's forward differences (Ipopt derivative_test_perturbation)")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--rtol", options->rel_tol, "CVODES relative tolerance of the step simulations (overrides optimisation.simulation.rel_tol)")
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--atol", options->abs_tol, "CVODES absolute tolerance (overrides optimisation.simulation.abs_tol)")
+      ->check(CLI::PositiveNumber);
   sub->add_flag("--json", options->json, "Print a JSON summary on stdout (progress goes to stderr)");
   sub->add_flag("-q,--quiet", options->quiet, "No progress output");
   sub->footer(

@@ -34,11 +34,11 @@ struct Loaded {
 // (rel 1e-10, abs 1e-12): a central difference with step h of a function computed to tolerance
 // tol carries an error of about tol / h, which at the shipped tolerances (1e-8) and h ~ 1e-6 is
 // as large as the differences the derivative tests must resolve.
-Loaded load(const std::string& problem, bool accurate = false) {
+Loaded load(const std::string& problem, bool accurate = false, double rel_tol = 1e-10, double abs_tol = 1e-12) {
   Loaded l{gaitopt::load_optimisation_problem(shipped(problem)), nullptr};
   if (accurate) {
-    l.problem.description.simulation.rel_tol = 1e-10;
-    l.problem.description.simulation.abs_tol = 1e-12;
+    l.problem.description.simulation.rel_tol = rel_tol;
+    l.problem.description.simulation.abs_tol = abs_tol;
   }
   const gaitopt::GaitPoint start = gaitopt::initial_gait(l.problem, l.problem.description.speed);
   l.nlp = std::make_unique<gaitopt::GaitNlp>(l.problem.closed_loop, l.problem.description, l.problem.description.speed,
@@ -143,6 +143,33 @@ TEST(GaitNlp, DomainFractionCheckAllowsItsToleranceAndNoMore) {
   EXPECT_TRUE(flight_check(flight, 0.0));
 }
 
+// MABEL's stance begins with the unilateral B-spring at its stop, where the normal force has a
+// kink: compressing the spring loads the leg, moving it past the stop does almost nothing. The
+// derivative of contact_start along it must be the slope on the compression side, the side the
+// stance flow (and so every simulated row) moves into, not the average of the two slopes.
+TEST(GaitNlp, ContactStartIsDifferencedIntoTheSpringAtItsStop) {
+  const auto l = load("mabel_running.toml");
+  const opt::Problem& P = l.nlp->problem();
+  const Eigen::VectorXd w = P.initial_point();
+  const auto& description = l.nlp->closed_loop().plant().description();
+  const Eigen::Index column = P.layout().variable_set("start.stance_compression").offset + description.coordinate_index("q_Bsp_st");
+  const Eigen::Index row = P.layout().constraint_set("contact_start").offset;
+  ASSERT_NEAR(w[column], 0.0, 1e-9) << "the stance start is expected at the spring's stop";
+  opt::Evaluator exact(P);
+  const double analytic = Eigen::MatrixXd(exact.jacobian(w))(row, column);
+  const double h = 1e-6 * P.variable_scaling()[column];
+  opt::Evaluator fd(P);
+  Eigen::VectorXd wp = w, wm = w;
+  wp[column] += h;
+  wm[column] -= h;
+  const double g0 = fd.constraints(w)[row];
+  const double compressing = (fd.constraints(wp)[row] - g0) / h;
+  const double past_the_stop = (g0 - fd.constraints(wm)[row]) / h;
+  // The kink is real: the two sides differ by far more than any difference error.
+  ASSERT_GT(std::abs(compressing - past_the_stop), 0.5 * std::abs(compressing));
+  EXPECT_NEAR(analytic, compressing, 1e-4 * std::abs(compressing));
+}
+
 TEST(GaitNlp, EncodeDecodeRoundTrip) {
   const auto l = load("mabel_running.toml");
   const Eigen::VectorXd w = l.nlp->problem().initial_point();
@@ -161,6 +188,27 @@ TEST(GaitNlp, RabbitJacobianMatchesFiniteDifferences) {
   EXPECT_TRUE(report.passed()) << report.to_string();
 }
 
+// Ipopt's own checker compares every entry with a forward difference of one step size, so the step
+// simulations must be accurate to far below it: at rel_tol 1e-13 and a step of 3e-7 the noise is
+// ~1e-13 / 3e-7 ≈ 3e-7 relative, and the truncation error on the stiff rows (the motor velocities
+// after the B-spring's oscillation) stays below 1e-3, the tolerance the problem file ships
+// (measured worst entry 7.5e-4). A wrong derivative, a missing saltation term, is off by O(1).
+// At the shipped rel_tol 1e-8 the same check flags hundreds of entries: integration noise.
+TEST(GaitNlp, IpoptDerivativeCheckerPassesOnMabelAtTheColdStart) {
+  const auto l = load("mabel_running.toml", true, 1e-13, 1e-14);
+  opt::SolverOptions options;
+  options.print_level = 0;
+  options.max_iterations = 0;
+  options.derivative_test = true;
+  options.solver_specific = {{"derivative_test_perturbation", 3e-7}, {"derivative_test_tol", 1e-3}};
+  const auto solver = solvers::make_solver("ipopt");
+  const opt::SolveResult result = solver->solve(l.nlp->problem(), options);
+  ASSERT_TRUE(result.derivative_test.ran);
+  std::string findings;
+  for (const auto& f : result.derivative_test.findings) findings += f + "\n";
+  EXPECT_EQ(result.derivative_test.errors, 0) << findings;
+}
+
 // MABEL: the full table costs 2 × 93 step simulations; directional derivatives J v against
 // central differences along random directions test every column at the price of two.
 TEST(GaitNlp, MabelJacobianMatchesFiniteDifferencesAlongRandomDirections) {
@@ -173,14 +221,25 @@ TEST(GaitNlp, MabelJacobianMatchesFiniteDifferencesAlongRandomDirections) {
   const Eigen::VectorXd grad = exact.gradient(w);
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> u(-1.0, 1.0);
+  // The stance starts with the B-spring at its stop, a kink of the normal force; the exact
+  // derivative of contact_start is the one on the compression side (ContactStartIsDifferenced...),
+  // so the directions compress it and that row is compared with a one-sided difference.
+  const Eigen::Index spring_at_stop = P.layout().variable_set("start.stance_compression").offset +
+                                      l.nlp->closed_loop().plant().description().coordinate_index("q_Bsp_st");
+  const auto& contact = P.layout().constraint_set("contact_start");
   for (int trial = 0; trial < 2; ++trial) {
     Eigen::VectorXd v(w.size());
     for (Eigen::Index i = 0; i < v.size(); ++i) v[i] = u(rng) * scale[i];
+    v[spring_at_stop] = std::abs(v[spring_at_stop]);
     const double h = 1e-5;  // truncation O(h²) ~ 1e-10; round-off ~ tol / h ~ 1e-5
     opt::Evaluator fd(P);
+    const Eigen::VectorXd g0 = fd.constraints(w);
     const Eigen::VectorXd gp = fd.constraints(w + h * v), gm = fd.constraints(w - h * v);
     const double fp = fd.objective(w + h * v), fm = fd.objective(w - h * v);
-    const Eigen::VectorXd directional = (gp - gm) / (2 * h);
+    Eigen::VectorXd directional = (gp - gm) / (2 * h);
+    // No integration noise in this algebraic row: a forward difference is good to O(h) ~ 1e-5.
+    directional.segment(contact.offset, contact.size) =
+        (gp - g0).segment(contact.offset, contact.size) / h;
     const Eigen::VectorXd analytic = J * v;
     const Eigen::VectorXd cscale = P.constraint_scaling();
     for (Eigen::Index r = 0; r < analytic.size(); ++r) {

@@ -2,7 +2,7 @@
 # gait optimize: bad input gets its documented exit code and names what is wrong; a solve cut
 # short by its iteration limit exits 1 and still writes the best point as a readable gait table;
 # feasibility stages run before the main solver and say so; --solver lm is accepted; the
-# derivative checker's report survives a finishing solve. RABBIT
+# derivative checker's report survives a finishing solve; --rtol/--atol reach the simulations. RABBIT
 # walking keeps it to seconds. Run by CTest as
 #   bash optimize.sh GAIT_EXE SOURCE_DIR BINARY_DIR
 set -u
@@ -59,4 +59,16 @@ log=$("$gait" optimize "$finished" -o "$out_dir/finished.h5" --derivative-test -
 echo "$log" | grep -q "finishing solve (fpsqp)" || fail "no finishing solve: $log"
 echo "$log" | grep -q "derivative test (Ipopt, first order, at the initial point): [0-9]* entries flagged" \
   || fail "derivative test report missing with a finishing solve: $log"
+# --rtol/--atol reach the step simulations: Ipopt's forward differences of steps simulated to 1e-4
+# are noise (RABBIT's cold start: ~150 entries flagged), of steps simulated to 1e-11 they agree.
+"$gait" optimize "$rabbit" -o "$out_dir/x.h5" --derivative-test-step 1e-6 >/dev/null 2>&1; rc=$?
+[ "$rc" -eq 78 ] || fail "--derivative-test-step without --derivative-test: exit $rc, expected 78"
+flagged() {
+  "$gait" optimize "$rabbit" -o "$out_dir/dt.h5" --derivative-test --derivative-test-step 1e-6 --max-iterations 0 \
+    --rtol "$1" --atol "$2" 2>&1 | sed -n 's/^derivative test (Ipopt, first order, at the initial point): \([0-9]*\) entries flagged$/\1/p'
+}
+loose=$(flagged 1e-4 1e-5)
+tight=$(flagged 1e-11 1e-12)
+[ -n "$loose" ] && [ "$loose" -gt 20 ] || fail "at --rtol 1e-4 the checker should flag noise, flagged '$loose'"
+[ "$tight" = "0" ] || fail "at --rtol 1e-11 the checker should flag nothing, flagged '$tight'"
 echo "optimize: ok"

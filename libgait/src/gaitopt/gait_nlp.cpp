@@ -26,6 +26,23 @@ bool is_switch_guard(const hzd::ClosedLoop& cl, int d, int g) {
   return cl.guard_name(d, g).rfind("switch_to_", 0) == 0;
 }
 
+// A unilateral spring at its rest is a kink of every force: MABEL's stance starts with the
+// B-spring at its stop, and the slopes on either side of it differ by a factor of about -100.
+// The flow starting there compresses the spring, so a derivative that is consistent with the
+// simulation (and hence with the continuity rows) is the one-sided difference on the compression
+// side. Returns +1 or -1, the direction of compression along coordinate j, if q sits within the
+// step h of a unilateral spring's rest along j; 0 otherwise (difference centrally).
+int unilateral_rest_side(const hzd::ClosedLoop& cl, const Eigen::VectorXd& q, int j, double h) {
+  for (const auto& spring : cl.plant().description().springs) {
+    if (!spring.unilateral) continue;
+    const double coefficient = spring.deflection.coefficients[j];
+    if (coefficient == 0.0) continue;
+    if (std::abs(spring.deflection.value(q) - spring.rest) > std::abs(coefficient) * h) continue;
+    return coefficient > 0.0 ? spring.compression_sign : -spring.compression_sign;
+  }
+  return 0;
+}
+
 }  // namespace
 
 double path_row_smoothing(double path_tolerance) { return 0.1 * std::sqrt(path_tolerance); }
@@ -844,6 +861,14 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
                          const int off = c.start_offset[static_cast<size_t>(rows[r].phase)];
                          for (int j = 0; j < 2 * n; ++j) {
                            const double h = step * std::max(1.0, std::abs(z[j]));
+                           const int side = j < n ? unilateral_rest_side(*c.cl, z.head(n), j, h) : 0;
+                           if (side != 0) {
+                             zs[j] = z[j] + side * h;
+                             const double f_side = force(zs, e.p);
+                             zs[j] = z[j];
+                             row[off + j] += (f_side - g[static_cast<Eigen::Index>(r)]) / (side * h);
+                             continue;
+                           }
                            zs[j] = z[j] + h;
                            const double fp = force(zs, e.p);
                            zs[j] = z[j] - h;
