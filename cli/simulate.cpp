@@ -1,6 +1,7 @@
 // gait simulate: closed-loop simulation of a gait for a number of steps (docs/hzd-controller.md).
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -368,7 +369,12 @@ int run_simulate(const SimulateOptions& o) {
       std::cout << "  step length       " << format_number(mean_length) << " m (mean)\n";
       std::cout << "  step time         " << format_number(mean_time) << " s (mean)\n";
     }
-    for (const auto& [name, f] : fractions) std::cout << "  " << std::left << std::setw(18) << (name + " fraction") << format_number(100.0 * f, 3) << " %\n";
+    // Domain names come from the robot file and can be longer than the column ("single_support").
+    for (const auto& [name, f] : fractions) {
+      const std::string label = name + " fraction";
+      std::cout << "  " << std::left << std::setw(static_cast<int>(std::max<size_t>(18, label.size() + 1))) << label
+                << format_number(100.0 * f, 3) << " %\n";
+    }
     std::cout << "  simulated time    " << format_number(result.final_time) << " s, " << result.num_events << " events\n";
     std::cout << "  stopped           " << why << "\n";
     if (!o.output.empty()) std::cout << "  trajectory        " << o.output << "\n";

@@ -14,6 +14,9 @@ trap 'rm -rf "$work"' EXIT
 human=$("$gait" simulate "$problem" --steps 2) || fail "simulate exited $?"
 grep -q "steps completed   2 of 2" <<<"$human" || fail "human-readable summary: $human"
 grep -q "stopped           reached_stop_event" <<<"$human" || fail "human-readable stop reason: $human"
+# A domain name longer than the label column still leaves a space before its value.
+walking=$("$gait" simulate "$src/problems/rabbit_walking.toml" --steps 1) || fail "simulate RABBIT exited $?"
+grep -Eq "^  single_support fraction +100 %$" <<<"$walking" || fail "long domain label: $walking"
 
 json=$("$gait" simulate "$problem" --steps 2 --json -o "$work/run.csv") || fail "simulate --json exited $?"
 kicked=$("$gait" simulate "$problem" --steps 2 --json --perturb dq.q_Tor=0.3 beta.torso_offset=0.01) \
