@@ -506,6 +506,44 @@ TEST(LevenbergMarquardt, ConvergesSuperlinearlyOnTheCircleOfHs7) {
   EXPECT_GT(violations.front(), 20.0);
 }
 
+// Two equality rows on one variable, x = a and b x = 0, with a = 1.5 t and b = 1.5 for a
+// tolerance t: |x − a| ≤ t and |b x| ≤ t hold together for x in [0.5 t, 0.667 t]. The least-squares
+// point of the two rows, x = a / (1 + b²) = 0.46 t, leaves the first at 1.04 t: a restoration that
+// lowers ‖v‖² ends there, above the tolerance, because the second row, already within it, pulls
+// back as hard as if it had to be zero. Counting only the excess over half the tolerance, the
+// balance moves to x = 0.54 t, where both rows are met.
+class TwoLinearRows : public ConstraintSet {
+ public:
+  TwoLinearRows(double a, double b)
+      : ConstraintSet("rows", Eigen::Vector2d(a, 0.0), Eigen::Vector2d(a, 0.0)), b_(b) {}
+  std::vector<std::string> dependencies() const override { return {"x"}; }
+  void evaluate(const VariableValues& v, Eigen::Ref<Eigen::VectorXd> g) const override {
+    g << v("x")[0], b_ * v("x")[0];
+  }
+  void jacobian_block(const VariableValues&, const std::string&, Eigen::Ref<Eigen::VectorXd> j) const override {
+    j << 1.0, b_;
+  }
+
+ private:
+  double b_;
+};
+
+TEST(LevenbergMarquardt, RowsWithinTheToleranceDoNotHoldAViolatedRowAboveIt) {
+  const double t = 1e-6;
+  Problem problem;
+  // Both rows off their targets from the start (a row exactly on target is left out of the
+  // first step's model).
+  problem.add_variable_set(VariableSet("x", Eigen::VectorXd::Constant(1, 0.1 * t)));
+  problem.add_constraint_set(std::make_shared<TwoLinearRows>(1.5 * t, 1.5));
+  SolverOptions options = quiet();
+  options.constraint_tolerance = t;
+  const SolveResult result = solve_with("lm", problem, options);
+  ASSERT_EQ(result.status, SolveStatus::converged) << result.solver_status;
+  const double x = result.final_point.variables("x")[0];
+  EXPECT_LE(std::abs(x - 1.5 * t), t);
+  EXPECT_LE(std::abs(1.5 * x), t);
+}
+
 TEST(LevenbergMarquardt, InfeasibleProblemStallsAtTheLeastViolationAndSaysSo) {
   Hs71Options hs;
   hs.sphere_radius_squared = 120.0;  // the box corner x = 5 reaches 100 at most

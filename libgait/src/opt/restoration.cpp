@@ -92,6 +92,20 @@ std::optional<std::pair<RestorationOutcome, std::string>> ending(SolveSession& s
 
 }  // namespace
 
+// The residual whose squares the Levenberg–Marquardt steps lower: each row's violation beyond half
+// the tolerance. The restoration ends on the largest violation; in ‖v‖², rows already within the
+// tolerance would pull back as hard as if they had to be zero, and the least-squares balance
+// between them and a violated row can leave that row above the tolerance: from a MABEL gait of
+// the library, the feasibility stage stalled at 1.13e-6 against 1e-6, its speed row held by
+// continuity rows at their noise (2e-7–8e-7), and the solve gave up as infeasible. Rows within
+// half the tolerance count as met; a step that pushes one beyond counts against itself.
+namespace {
+void excess_over_half_tolerance(const Eigen::VectorXd& v, double tolerance, Eigen::VectorXd& e) {
+  const double half = 0.5 * tolerance;
+  e = v.unaryExpr([half](double d) { return d > half ? d - half : (d < -half ? d + half : 0.0); });
+}
+}  // namespace
+
 Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const LmSettings& settings,
                                 double tolerance, int max_iterations, bool report, int first_iteration) {
   const Eigen::Index n = session.num_variables(), m = session.num_constraints();
@@ -100,10 +114,10 @@ Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const
 
   z = z.cwiseMax(lower).cwiseMin(upper);
   Eigen::VectorXd g(m), v(m), active(m), values(static_cast<Eigen::Index>(structure.size()));
-  Eigen::VectorXd trial(n), g_trial(m), v_trial(m);
+  Eigen::VectorXd trial(n), g_trial(m), v_trial(m), excess(m), excess_trial(m);
   Eigen::MatrixXd J(m, n);
   Eigen::VectorXd z_previous, g_previous;
-  std::vector<double> merits;  // ½‖v‖² at each iterate whose Jacobian was evaluated
+  std::vector<double> merits;  // ‖excess‖² at each iterate whose Jacobian was evaluated
   bool has_previous = false;
   double damping = settings.initial_damping;
 
@@ -143,7 +157,8 @@ Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const
     J.setZero();
     for (size_t k = 0; k < structure.size(); ++k)
       J(structure[k].row, structure[k].col) = active[structure[k].row] * values[static_cast<Eigen::Index>(k)];
-    const Eigen::VectorXd gradient = J.transpose() * v;
+    excess_over_half_tolerance(v, tolerance, excess);
+    const Eigen::VectorXd gradient = J.transpose() * excess;
     // Held variables: at a bound, with the descent direction pointing out of the box.
     for (Eigen::Index j = 0; j < n; ++j) {
       const double room = 1e-12 * std::max(1.0, std::abs(z[j]));
@@ -151,7 +166,7 @@ Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const
         J.col(j).setZero();
     }
     // Stagnation: accepted steps that no longer lower the violation meaningfully.
-    merits.push_back(v.squaredNorm());
+    merits.push_back(excess.squaredNorm());
     constexpr size_t window = 5;
     if (merits.size() > window && merits.back() > (1.0 - settings.min_progress) * merits[merits.size() - 1 - window])
       return finish(RestorationOutcome::stalled,
@@ -159,8 +174,8 @@ Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const
                         " % over 5 iterations (a local minimum of the violation, largest " + scientific(largest) + ")",
                     iteration);
     const Eigen::MatrixXd normal = J.transpose() * J;
-    const Eigen::VectorXd rhs = -(J.transpose() * v);
-    const double merit = v.squaredNorm();
+    const Eigen::VectorXd rhs = -(J.transpose() * excess);
+    const double merit = excess.squaredNorm();
 
     bool accepted = false;
     while (!accepted) {
@@ -171,7 +186,8 @@ Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const
       // A trial point whose simulation fails (NaN) is a rejected step, not an error.
       if (session.constraints(trial.data(), g_trial.data())) {
         scaled_violation(g_trial, session.g_lower(), session.g_upper(), v_trial, nullptr);
-        if (v_trial.squaredNorm() < merit) {
+        excess_over_half_tolerance(v_trial, tolerance, excess_trial);
+        if (excess_trial.squaredNorm() < merit) {
           z_previous = z;
           g_previous = g;
           has_previous = true;
