@@ -96,8 +96,8 @@ std::optional<std::pair<RestorationOutcome, std::string>> ending(SolveSession& s
 // the tolerance. The restoration ends on the largest violation; in ‖v‖², rows already within the
 // tolerance would pull back as hard as if they had to be zero, and the least-squares balance
 // between them and a violated row can leave that row above the tolerance: from a MABEL gait of
-// the library, the feasibility stage stalled at 1.13e-6 against 1e-6, its speed row held by
-// continuity rows at their noise (2e-7–8e-7), and the solve gave up as infeasible. Rows within
+// the library, the feasibility stage stalled at 1.13e-6 against 1e-6 on its speed row, every other
+// row within the tolerance, and the solve gave up as infeasible. Rows within
 // half the tolerance count as met; a step that pushes one beyond counts against itself.
 namespace {
 void excess_over_half_tolerance(const Eigen::VectorXd& v, double tolerance, Eigen::VectorXd& e) {

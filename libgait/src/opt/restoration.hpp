@@ -13,7 +13,7 @@ namespace gait::opt::detail {
 struct LmSettings {
   double initial_damping = 1e-2;
   double max_damping = 1e8;
-  double min_progress = 1e-2;  // relative fall of ‖v‖² over 5 iterations below which it has stalled
+  double min_progress = 1e-2;  // relative fall of ‖e‖² (e: the excess over half the tolerance) over 5 iterations below which it has stalled
 };
 
 /// A solver option that must be a positive number (an integer is accepted); `prefix` is the
@@ -39,8 +39,9 @@ struct Restoration {
 void scaled_violation(const Eigen::VectorXd& g, const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
                       Eigen::VectorXd& v, Eigen::VectorXd* active = nullptr);
 
-/// Minimises ½‖v(z)‖² from z (clamped to the bounds) until the largest violation is ≤
-/// `tolerance`, it stalls, or `max_iterations` Jacobians are used; z is the last accepted point.
+/// Minimises ½‖e(z)‖², e the excess of v over half of `tolerance`, from z (clamped to the bounds)
+/// until the largest violation is ≤ `tolerance`, it stalls, or `max_iterations` Jacobians are
+/// used; z is the last accepted point.
 /// With `report`, every iteration goes to the session's progress callback, numbered from
 /// `first_iteration`.
 Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const LmSettings& settings,

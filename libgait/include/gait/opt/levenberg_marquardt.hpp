@@ -3,13 +3,16 @@
 ///
 /// It ignores the cost. It looks for a point that meets every constraint and bound by minimising
 ///
-///     ½ ‖v(z)‖²,  v_i = g_i − b_i for an equality row,
+///     ½ ‖e(z)‖²,  e_i = sign(v_i) max(|v_i| − t/2, 0),  t = SolverOptions::constraint_tolerance,
+///                 v_i = g_i − b_i for an equality row,
 ///                 v_i = the distance of g_i outside [lower_i, upper_i] for an inequality row
 ///                       (0 inside),
 ///
-/// in solver coordinates (scaled variables and constraints, see optimisation.md). Each
-/// iteration uses one Jacobian of g; trial steps cost values only. A step solves
-///     (JᵀJ + λ (I + diag JᵀJ)) Δz = −Jᵀv,
+/// in solver coordinates (scaled variables and constraints, see optimisation.md): rows within
+/// half the tolerance count as met, so that they do not hold a violated row above t (see
+/// restoration.cpp). Each iteration uses one Jacobian of g; trial steps cost values only. A step
+/// solves
+///     (JᵀJ + λ (I + diag JᵀJ)) Δz = −Jᵀe,
 /// and is projected onto the variable bounds. A variable at a bound that the gradient pushes
 /// outward is held there for the iteration. λ falls after an accepted step and rises after a
 /// rejected one.
@@ -21,7 +24,7 @@
 ///
 /// Ends with
 /// - converged: the largest scaled violation ≤ SolverOptions::constraint_tolerance;
-/// - infeasible: no trial step lowers ‖v‖, even at the largest damping, or ‖v‖² fell by less than
+/// - infeasible: no trial step lowers ‖e‖, even at the largest damping, or ‖e‖² fell by less than
 ///   `min_progress` (relative) over the last 5 iterations. The iterate is (near) a local minimum of
 ///   the violation;
 /// - max_iterations, max_time, user_stop, evaluation_error, as for the other solvers.
