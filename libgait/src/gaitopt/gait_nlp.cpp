@@ -859,9 +859,10 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
                          Eigen::RowVectorXd row = Eigen::RowVectorXd::Zero(c.nw);
                          Eigen::VectorXd zs = z;
                          const int off = c.start_offset[static_cast<size_t>(rows[r].phase)];
+                         const Eigen::VectorXd q_start = z.head(n);
                          for (int j = 0; j < 2 * n; ++j) {
                            const double h = step * std::max(1.0, std::abs(z[j]));
-                           const int side = j < n ? unilateral_rest_side(*c.cl, z.head(n), j, h) : 0;
+                           const int side = j < n ? unilateral_rest_side(*c.cl, q_start, j, h) : 0;
                            if (side != 0) {
                              zs[j] = z[j] + side * h;
                              const double f_side = force(zs, e.p);

@@ -166,7 +166,8 @@ Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const
         J.col(j).setZero();
     }
     // Stagnation: accepted steps that no longer lower the violation meaningfully.
-    merits.push_back(excess.squaredNorm());
+    const double merit = excess.squaredNorm();
+    merits.push_back(merit);
     constexpr size_t window = 5;
     if (merits.size() > window && merits.back() > (1.0 - settings.min_progress) * merits[merits.size() - 1 - window])
       return finish(RestorationOutcome::stalled,
@@ -175,7 +176,6 @@ Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const
                     iteration);
     const Eigen::MatrixXd normal = J.transpose() * J;
     const Eigen::VectorXd rhs = -(J.transpose() * excess);
-    const double merit = excess.squaredNorm();
 
     bool accepted = false;
     while (!accepted) {
