@@ -3,6 +3,9 @@
 // Solves are tested in test_gaitopt_acceptance.cpp.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <limits>
+#include <iomanip>
 #include <random>
 #include <string>
 
@@ -253,6 +256,61 @@ TEST(GaitNlp, MabelJacobianMatchesFiniteDifferencesAlongRandomDirections) {
     const double df = grad.dot(v), dfd = (fp - fm) / (2 * h);
     EXPECT_NEAR(df, dfd, 1e-3 * std::max({std::abs(df), std::abs(dfd), 1.0})) << "objective, direction " << trial;
   }
+}
+
+// The workspace rows hold each robot-file limit over the whole of each phase, not only where the
+// phases meet: every row must equal its limit's largest (or smallest) value over a densely
+// sampled simulation of that phase, and the cold start has limits whose extremum lies inside a
+// phase, which rows at the phase ends would not see.
+TEST(GaitNlp, WorkspaceRowsAreTheLimitsExtremaOverEachPhase) {
+  // Tight tolerances: the sampled runs take other steps than the NLP's (CVODES sizes its first
+  // step by the first output time), so both must be accurate well below the sampling error.
+  const auto l = load("mabel_running.toml", true);
+  const opt::Problem& P = l.nlp->problem();
+  const Eigen::VectorXd w = P.initial_point();
+  opt::Evaluator evaluator(P);
+  const auto& set = P.layout().constraint_set("workspace");
+  const Eigen::VectorXd rows = evaluator.constraints(w).segment(set.offset, set.size);
+  const auto& names = l.nlp->workspace_row_names();
+  ASSERT_EQ(static_cast<Eigen::Index>(names.size()), rows.size());
+  const gaitopt::GaitPoint gait = l.nlp->decode(w);
+  const auto& robot = l.nlp->closed_loop().plant().description();
+  const auto& st = l.nlp->closed_loop().state_layout();
+  const auto& phases = l.nlp->phases();
+  std::vector<gaitopt::PhaseOutcome> runs;
+  for (size_t k = 0; k < phases.size(); ++k) {
+    runs.push_back(l.nlp->simulate_phase(gait, static_cast<int>(k), 1e-4));
+    ASSERT_TRUE(runs.back().ok) << runs.back().failure;
+  }
+  int interior = 0;
+  for (Eigen::Index r = 0; r < rows.size(); ++r) {
+    const std::string& name = names[static_cast<size_t>(r)];
+    const auto dot = name.find('.'), at = name.find('@');
+    ASSERT_NE(at, std::string::npos) << name;
+    const std::string limit_name = name.substr(0, dot), kind = name.substr(dot + 1, at - dot - 1),
+                      phase_name = name.substr(at + 1);
+    const auto limit = std::find_if(robot.limits.begin(), robot.limits.end(),
+                                    [&](const auto& x) { return x.name == limit_name; });
+    ASSERT_NE(limit, robot.limits.end()) << name;
+    const auto phase = std::find_if(phases.begin(), phases.end(), [&](const auto& p) { return p.name == phase_name; });
+    ASSERT_NE(phase, phases.end()) << name;
+    const auto& run = runs[static_cast<size_t>(phase - phases.begin())];
+    const double sign = kind == "max" ? 1.0 : -1.0;
+    double sampled = -std::numeric_limits<double>::infinity(), at_ends = sampled;
+    for (const auto& seg : run.simulation.segments)
+      for (Eigen::Index j = 0; j < seg.size(); ++j)
+        sampled = std::max(sampled, sign * limit->coordinate.value(seg.states().col(j).segment(st.q_offset, l.nlp->closed_loop().plant().num_coordinates())));
+    const auto value_of = [&](const Eigen::VectorXd& x) { return sign * limit->coordinate.value(x.segment(st.q_offset, robot.num_coordinates())); };
+    at_ends = std::max(value_of(run.simulation.segments.front().states().col(0)), value_of(run.x_minus));
+    sampled = std::max(sampled, value_of(run.x_minus));
+    // The row is the extremum of the interpolant; samples 0.1 ms apart lie below it by at most
+    // |q̈| (dt/2)² / 2 ≈ 6e-6 for the stiffest coordinate (the B-springs, |q̈| up to ~5e3 rad/s²),
+    // and above it by no more than the two integrations differ (rel_tol 1e-10).
+    EXPECT_GE(sign * rows[r], sampled - 1e-8) << name << ": " << std::setprecision(12) << sign * rows[r] << " vs " << sampled;
+    EXPECT_LE(sign * rows[r], sampled + 1e-5) << name;
+    if (sign * rows[r] > at_ends + 1e-4) ++interior;
+  }
+  EXPECT_GT(interior, 0);
 }
 
 }  // namespace

@@ -393,4 +393,74 @@ TEST(SimBall, SimulatorIsReusableAcrossRuns) {
   }
 }
 
+// Extremum rows h and v over three bounces: the highest point is the first apex, an interior
+// extremum found on the interpolant (h = h0 + v0^2/(2g) at t = v0/g); the fastest and slowest
+// states are event states, the rebound after the first impact and the arrival at it, whose
+// derivatives are total ones (the impact time moves with z). Closed forms, not the code.
+TEST(SimBall, ExtremaOverARunMatchClosedFormWithTheirDerivatives) {
+  const BouncingBall model(false);
+  SimulationOptions options = tight();
+  options.extremum_rows = (MatrixXd(2, 2) << 1, 0, 0, 1).finished();
+  const auto r = gait::sim::simulate(model, 0, 0.0, x0(), params(),
+                                     StopCondition::at_event(0, BouncingBall::impact, StopCondition::Side::after_reset, 3),
+                                     options);
+  ASSERT_EQ(r.stop_reason, StopReason::reached_stop_event) << r.message;
+  ASSERT_EQ(r.maxima.size(), 2u);
+  ASSERT_EQ(r.minima.size(), 2u);
+  const auto joined = [](const gait::sim::StateExtremum& e) {
+    RowVectorXd d(4);
+    d << e.d_dx0, e.d_dp;
+    return MatrixXd(d);
+  };
+
+  const auto& apex = r.maxima[0];
+  EXPECT_NEAR(apex.value, ball.apex_height_after(0), 1e-9);
+  EXPECT_NEAR(apex.time, v0 / gravity, 1e-7);
+  const RowVectorXd apex_dz = (RowVectorXd(4) << 1.0, v0 / gravity, 0.0, -v0 * v0 / (2 * gravity * gravity)).finished();
+  expect_matrix_near(joined(apex), apex_dz, 1e-6, 1e-9);
+
+  const auto& fastest_up = r.maxima[1];
+  EXPECT_NEAR(fastest_up.value, ball.rebound_speed(1), 1e-9);
+  EXPECT_NEAR(fastest_up.time, ball.impact_time(1), 1e-8);
+  expect_matrix_near(joined(fastest_up), ball.rebound_speed_dz(1), 1e-6, 1e-9);
+
+  const auto& fastest_down = r.minima[1];
+  EXPECT_NEAR(fastest_down.value, -ball.rebound_speed(0), 1e-9);
+  expect_matrix_near(joined(fastest_down), -ball.rebound_speed_dz(0), 1e-6, 1e-9);
+
+  EXPECT_NEAR(r.minima[0].value, 0.0, 1e-10);  // the impacts
+}
+
+// Scanning for extrema makes CVODES return after every step; the steps themselves, and so the
+// run, must be the same as without it, to the last bit.
+TEST(SimBall, ScanningForExtremaLeavesTheRunUnchanged) {
+  const BouncingBall model(true);
+  SimulationOptions plain = tight();
+  plain.record_trajectory = false;
+  SimulationOptions scanned = plain;
+  scanned.extremum_rows = (MatrixXd(1, 2) << 1, 0.5).finished();
+  const auto stop = StopCondition::at_event(0, BouncingBall::impact, StopCondition::Side::before_reset, 2);
+  const auto a = gait::sim::simulate(model, 0, 0.0, x0(), params(), stop, plain);
+  const auto b = gait::sim::simulate(model, 0, 0.0, x0(), params(), stop, scanned);
+  ASSERT_EQ(a.stop_reason, StopReason::reached_stop_event);
+  ASSERT_EQ(b.stop_reason, StopReason::reached_stop_event);
+  EXPECT_EQ(a.final_time, b.final_time);
+  EXPECT_EQ(a.final_state, b.final_state);
+  EXPECT_EQ(a.jacobians->dxf_dx0, b.jacobians->dxf_dx0);
+  EXPECT_EQ(a.jacobians->dxf_dp, b.jacobians->dxf_dp);
+  EXPECT_EQ(a.stats.steps, b.stats.steps);
+  EXPECT_TRUE(a.maxima.empty());
+  EXPECT_EQ(b.maxima.size(), 1u);
+}
+
+TEST(SimBall, ExtremumRowsOfTheWrongWidthOrWithSampledTrajectoriesAreRejected) {
+  const BouncingBall model(false);
+  SimulationOptions options;
+  options.extremum_rows = MatrixXd::Ones(1, 3);
+  EXPECT_THROW(gait::sim::Simulator(model, options), gait::ConfigError);
+  options.extremum_rows = MatrixXd::Ones(1, 2);
+  options.sample_dt = 0.01;
+  EXPECT_THROW(gait::sim::Simulator(model, options), gait::ConfigError);
+}
+
 }  // namespace

@@ -131,6 +131,9 @@ struct PhaseEvaluation {
   double duration = 0.0;
   Eigen::MatrixXd d_minus, d_plus;  // N × nw
   Eigen::RowVectorXd d_duration;    // 1 × nw
+  // Largest and smallest c·q of each robot-file limit over the phase (Core::extremum_rows).
+  Eigen::VectorXd max_value, min_value;
+  Eigen::MatrixXd d_max, d_min;     // limits × nw
 };
 
 struct Evaluation {
@@ -163,6 +166,9 @@ struct Core {
   bool exact = true;
 
   std::vector<std::string> path_row_names, workspace_row_names;
+  // The robot file's limits c·q as rows over the closed-loop state, whose extrema over each phase
+  // the simulations report (the workspace rows); empty without workspace constraints.
+  Eigen::MatrixXd extremum_rows;
 
   // The system the sensitivity runs integrate: the closed loop itself, or the closed loop with
   // difference-quotient model Jacobians.
@@ -187,6 +193,7 @@ struct Core {
     o.sensitivity_error_control = description.simulation.sensitivity_error_control;
     o.record_trajectory = false;
     o.record_events = false;
+    o.extremum_rows = extremum_rows;
     return o;
   }
 
@@ -284,6 +291,13 @@ struct Core {
       r.x_minus = run.final_state;
       r.x_plus.resize(N);
       cl->reset(ph.domain, ph.end_guard, r.x_minus, e.p, r.x_plus);
+      const auto limits = static_cast<Eigen::Index>(run.maxima.size());
+      r.max_value.resize(limits);
+      r.min_value.resize(limits);
+      for (Eigen::Index i = 0; i < limits; ++i) {
+        r.max_value[i] = run.maxima[static_cast<size_t>(i)].value;
+        r.min_value[i] = run.minima[static_cast<size_t>(i)].value;
+      }
       if (!jacobians) continue;
       const sim::StepJacobians& J = *run.jacobians;
       const int off = start_offset[k];
@@ -296,8 +310,23 @@ struct Core {
       Eigen::MatrixXd Rx = Eigen::MatrixXd::Zero(N, N), Rp = Eigen::MatrixXd::Zero(N, np);
       sensitivity_system().reset_jacobians(ph.domain, ph.end_guard, r.x_minus, e.p, Rx, Rp);
       r.d_plus = Rx * r.d_minus + Rp * e.dp;
+      r.d_max.resize(limits, nw);
+      r.d_min.resize(limits, nw);
+      for (Eigen::Index i = 0; i < limits; ++i) {
+        r.d_max.row(i) = chained(run.maxima[static_cast<size_t>(i)], e.dp, off);
+        r.d_min.row(i) = chained(run.minima[static_cast<size_t>(i)], e.dp, off);
+      }
     }
     return e;
+  }
+
+  // d/dw of a simulated quantity given d/d(x0, p), for a phase whose start (q, q̇) is at `off`.
+  Eigen::RowVectorXd chained(const sim::StateExtremum& x, const Eigen::MatrixXd& dp, int off) const {
+    const auto& layout = cl->state_layout();
+    Eigen::RowVectorXd d = x.d_dp * dp;
+    d.segment(off, n) += x.d_dx0.segment(layout.q_offset, n);
+    d.segment(off + n, n) += x.d_dx0.segment(layout.dq_offset, n);
+    return d;
   }
 
   // The variable sets a phase's outcome depends on.
@@ -955,24 +984,55 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
   };
 
   if (desc.constraints.workspace && !robot.limits.empty()) {
-    std::vector<EndStateRow> rows;
+    // Each limit over the whole of each phase, not only where phases meet: the largest and the
+    // smallest c·q the simulation passes through (sim::SimulationOptions::extremum_rows).
+    C.extremum_rows = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(robot.limits.size()), C.N);
+    for (size_t i = 0; i < robot.limits.size(); ++i)
+      C.extremum_rows.row(static_cast<Eigen::Index>(i)).segment(state.q_offset, n) =
+          robot.limits[i].coordinate.coefficients.transpose();
+    struct ExtremumRow {
+      int phase, limit;
+      bool maximum;
+      double offset;
+    };
+    std::vector<ExtremumRow> rows;
     std::vector<double> lo, hi, scale;
     for (int k = 0; k < K; ++k) {
       const auto pinned = pinned_coordinates(cl.plant(), C.phases[static_cast<size_t>(k)].hybrid_domain);
-      for (const auto& limit : robot.limits) {
+      for (size_t i = 0; i < robot.limits.size(); ++i) {
+        const auto& limit = robot.limits[i];
         bool free = false;
         for (int j = 0; j < n; ++j)
           if (limit.coordinate.coefficients[j] != 0.0 && !pinned.count(j)) free = true;
         if (!free) continue;
-        rows.push_back({k, limit.coordinate.coefficients, limit.coordinate.offset});
-        lo.push_back(limit.lower);
-        hi.push_back(limit.upper);
-        scale.push_back(std::max(limit.upper - limit.lower, 1e-6));
-        core->workspace_row_names.push_back(limit.name + "@" + C.phases[static_cast<size_t>(k)].name);
+        const double range = std::isfinite(limit.upper - limit.lower) ? std::max(limit.upper - limit.lower, 1e-6) : 1.0;
+        const std::string where = "@" + C.phases[static_cast<size_t>(k)].name;
+        if (std::isfinite(limit.upper)) {
+          rows.push_back({k, static_cast<int>(i), true, limit.coordinate.offset});
+          lo.push_back(-opt::infinity);
+          hi.push_back(limit.upper);
+          scale.push_back(range);
+          core->workspace_row_names.push_back(limit.name + ".max" + where);
+        }
+        if (std::isfinite(limit.lower)) {
+          rows.push_back({k, static_cast<int>(i), false, limit.coordinate.offset});
+          lo.push_back(limit.lower);
+          hi.push_back(opt::infinity);
+          scale.push_back(range);
+          core->workspace_row_names.push_back(limit.name + ".min" + where);
+        }
       }
     }
     add_constraint("workspace", to_vector(lo), to_vector(hi), to_vector(scale), C.all_dependencies(),
-                   end_state_rows(std::move(rows)));
+                   [rows](const Core&, const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g, Eigen::MatrixXd* J) {
+                     for (size_t r = 0; r < rows.size(); ++r) {
+                       const ExtremumRow& row = rows[r];
+                       const PhaseEvaluation& ph = e.phases[static_cast<size_t>(row.phase)];
+                       const auto row_index = static_cast<Eigen::Index>(r);
+                       g[row_index] = (row.maximum ? ph.max_value[row.limit] : ph.min_value[row.limit]) + row.offset;
+                       if (J) J->row(row_index) = row.maximum ? ph.d_max.row(row.limit) : ph.d_min.row(row.limit);
+                     }
+                   });
   }
 
   if (!desc.constraints.end_bounds.empty()) {
@@ -1062,6 +1122,8 @@ sim::SimulationOptions GaitNlp::simulation_options(bool sensitivities) const {
   return impl_->core->simulation_options(sensitivities);
 }
 
+const std::vector<std::string>& GaitNlp::workspace_row_names() const { return impl_->core->workspace_row_names; }
+
 Eigen::VectorXd GaitNlp::encode(const GaitPoint& gait) const {
   const Core& C = *impl_->core;
   if (gait.parameters.size() != C.np || gait.starts.size() != C.phases.size())
@@ -1104,6 +1166,7 @@ PhaseOutcome GaitNlp::simulate_phase(const GaitPoint& gait, int k, double sample
   o.record_trajectory = sample_dt > 0.0;
   o.sample_dt = sample_dt;
   o.record_events = true;
+  o.extremum_rows.resize(0, 0);  // the report reads the limits off its samples
   const auto& z = gait.starts.at(static_cast<size_t>(k));
   const Eigen::VectorXd x0 = C.cl->make_state(ph.domain, z.head(C.n), z.tail(C.n), gait.parameters);
   PhaseOutcome out;

@@ -218,6 +218,10 @@ void SimulationOptions::validate() const {
   if (max_events < 1) bad("max_events", "must be >= 1");
   if (!(t_max > 0.0) || !std::isfinite(t_max)) bad("t_max", "must be a positive finite time");
   if (!(sample_dt >= 0.0) || !std::isfinite(sample_dt)) bad("sample_dt", "must be >= 0 (0 = every internal step)");
+  if (extremum_rows.size() > 0 && !extremum_rows.allFinite()) bad("extremum_rows", "must be finite");
+  // The extrema need a return after every internal step, which a sampled trajectory does not give.
+  if (extremum_rows.size() > 0 && record_trajectory && sample_dt > 0.0)
+    bad("extremum_rows", "cannot be combined with a sampled trajectory (record every step, sample_dt = 0, or none)");
 }
 
 StopCondition StopCondition::at_event(int domain, int guard, Side side, int occurrence) {
@@ -282,6 +286,14 @@ struct Simulator::Impl {
   MatrixXd S, M_minus, M_plus, reset_dx, reset_dp;
   RowVectorXd dgdx, dgdp, dtau;
 
+  // Extrema of SimulationOptions::extremum_rows.
+  int num_extrema = 0;
+  N_Vector interpolated = nullptr;         ///< the interpolant or its derivative at one time
+  N_Vector* interpolated_sens = nullptr;   ///< the sensitivities at an interior extremum
+  VectorXd slope_begin, slope_end;         ///< r·ẋ at both ends of the step being scanned
+  MatrixXd S_interior;
+  double scan_from = 0.0;                  ///< where the next internal step to scan begins
+
   Impl(const HybridSystem& sys, const SimulationOptions& opts) : system(&sys), options(opts) {
     options.validate();
     n = system->state_dim();
@@ -313,6 +325,12 @@ struct Simulator::Impl {
     dgdx.resize(n);
     dgdp.resize(np);
     dtau.resize(ns);
+    num_extrema = static_cast<int>(options.extremum_rows.rows());
+    if (num_extrema > 0 && options.extremum_rows.cols() != n)
+      throw ConfigError("simulation option extremum_rows: has " + std::to_string(options.extremum_rows.cols()) +
+                        " columns, the system's state has " + std::to_string(n));
+    slope_begin.resize(num_extrema);
+    slope_end.resize(num_extrema);
 
     require_cvodes(SUNContext_Create(nullptr, &context), "SUNContext_Create");
     try {
@@ -327,6 +345,14 @@ struct Simulator::Impl {
       if (options.sensitivities) {
         yS = N_VCloneVectorArray(ns, y);
         if (yS == nullptr) throw gait::Error(ExitCode::software, "N_VCloneVectorArray returned null");
+      }
+      if (num_extrema > 0) {
+        interpolated = N_VClone(y);
+        if (interpolated == nullptr) throw gait::Error(ExitCode::software, "N_VClone returned null");
+        if (options.sensitivities) {
+          interpolated_sens = N_VCloneVectorArray(ns, y);
+          if (interpolated_sens == nullptr) throw gait::Error(ExitCode::software, "N_VCloneVectorArray returned null");
+        }
       }
       jacobian_matrix = SUNDenseMatrix(n, n, context);
       structured_solver = std::make_unique<StructuredDenseSolver>(n);
@@ -346,12 +372,16 @@ struct Simulator::Impl {
     if (linear_solver != nullptr) SUNLinSolFree(linear_solver);
     if (jacobian_matrix != nullptr) SUNMatDestroy(jacobian_matrix);
     if (yS != nullptr) N_VDestroyVectorArray(yS, ns);
+    if (interpolated_sens != nullptr) N_VDestroyVectorArray(interpolated_sens, ns);
+    if (interpolated != nullptr) N_VDestroy(interpolated);
     if (y != nullptr) N_VDestroy(y);
     if (context != nullptr) SUNContext_Free(&context);
     cvode = nullptr;
     linear_solver = nullptr;
     jacobian_matrix = nullptr;
     yS = nullptr;
+    interpolated_sens = nullptr;
+    interpolated = nullptr;
     y = nullptr;
     context = nullptr;
   }
@@ -541,6 +571,94 @@ struct Simulator::Impl {
     for (int j = 0; j < ns; ++j) S.col(j) = as_eigen(yS[j], n);
   }
 
+  // A candidate state for every extremum row; D is its total derivative w.r.t. (x0, p), if known.
+  void consider_extremum(SimulationResult& result, double t, int at_domain, const VectorXd& x, const MatrixXd* D) {
+    consider_extremum_lazily(result, t, at_domain, x, [D] { return D; });
+  }
+  // The same with the derivative computed only if the state is a new extremum of some row.
+  template <class Derivative>
+  void consider_extremum_lazily(SimulationResult& result, double t, int at_domain, const VectorXd& x,
+                                Derivative&& derivative) {
+    const MatrixXd* D = nullptr;
+    bool known = false;
+    const auto take = [&](StateExtremum& e, int row, double v) {
+      if (!known) {
+        D = derivative();
+        known = true;
+      }
+      record_extremum(e, row, v, t, at_domain, D);
+    };
+    for (int i = 0; i < num_extrema; ++i) {
+      const double v = options.extremum_rows.row(i).dot(x);
+      if (v > result.maxima[static_cast<size_t>(i)].value) take(result.maxima[static_cast<size_t>(i)], i, v);
+      if (v < result.minima[static_cast<size_t>(i)].value) take(result.minima[static_cast<size_t>(i)], i, v);
+    }
+  }
+
+  void record_extremum(StateExtremum& e, int row, double v, double t, int at_domain, const MatrixXd* D) const {
+    e.value = v;
+    e.time = t;
+    e.domain = at_domain;
+    if (D == nullptr) return;
+    const RowVectorXd d = options.extremum_rows.row(row) * *D;
+    e.d_dx0 = d.head(n);
+    e.d_dp = d.tail(np);
+  }
+
+  // r·ẋ(t) of every row, on the interpolant of the last internal step.
+  void interpolated_slopes(double t, VectorXd& out) {
+    require_cvodes(CVodeGetDky(cvode, t, 1, interpolated), "CVodeGetDky");
+    out.noalias() = options.extremum_rows * as_eigen(interpolated, n);
+  }
+
+  // Interior extrema inside the internal step [a, b] (the last one CVODES took, or its part up to
+  // a root): where r·ẋ changes sign, located by regula falsi (Illinois) on the interpolant.
+  void scan_step(SimulationResult& result, double a, double b, int at_domain) {
+    if (!(b > a)) return;
+    interpolated_slopes(a, slope_begin);
+    interpolated_slopes(b, slope_end);
+    for (int i = 0; i < num_extrema; ++i) {
+      const double fa0 = slope_begin[i], fb0 = slope_end[i];
+      const bool maximum = fa0 > 0.0 && fb0 < 0.0, minimum = fa0 < 0.0 && fb0 > 0.0;
+      if (!maximum && !minimum) continue;
+      const auto slope = [&](double t) {
+        require_cvodes(CVodeGetDky(cvode, t, 1, interpolated), "CVodeGetDky");
+        return options.extremum_rows.row(i).dot(as_eigen(interpolated, n));
+      };
+      double lo = a, hi = b, flo = fa0, fhi = fb0, t_star = 0.5 * (a + b);
+      int side = 0;
+      for (int iteration = 0; iteration < 60 && hi - lo > 1e-13 * (1.0 + std::abs(hi)); ++iteration) {
+        t_star = (lo * fhi - hi * flo) / (fhi - flo);
+        if (!(t_star > lo && t_star < hi)) t_star = 0.5 * (lo + hi);
+        const double f = slope(t_star);
+        if (f == 0.0) break;
+        if ((f > 0.0) == (flo > 0.0)) {
+          lo = t_star;
+          flo = f;
+          if (side == -1) fhi *= 0.5;
+          side = -1;
+        } else {
+          hi = t_star;
+          fhi = f;
+          if (side == +1) flo *= 0.5;
+          side = +1;
+        }
+      }
+      require_cvodes(CVodeGetDky(cvode, t_star, 0, interpolated), "CVodeGetDky");
+      const double v = options.extremum_rows.row(i).dot(as_eigen(interpolated, n));
+      StateExtremum& e = maximum ? result.maxima[static_cast<size_t>(i)] : result.minima[static_cast<size_t>(i)];
+      if (maximum ? !(v > e.value) : !(v < e.value)) continue;
+      const MatrixXd* D = nullptr;
+      if (options.sensitivities) {
+        require_cvodes(CVodeGetSensDky(cvode, t_star, 0, interpolated_sens), "CVodeGetSensDky");
+        S_interior.resize(n, ns);
+        for (int j = 0; j < ns; ++j) S_interior.col(j) = as_eigen(interpolated_sens[j], n);
+        D = &S_interior;
+      }
+      record_extremum(e, i, v, t_star, at_domain, D);
+    }
+  }
+
   StepJacobians split(const MatrixXd& dx_dz, const RowVectorXd& dt_dz) const {
     StepJacobians jac;
     jac.dxf_dx0 = dx_dz.leftCols(n);
@@ -610,6 +728,12 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
     S.setZero();
     S.leftCols(n).setIdentity();
   }
+  if (num_extrema > 0) {
+    const double inf = std::numeric_limits<double>::infinity();
+    result.maxima.assign(static_cast<size_t>(num_extrema), StateExtremum{-inf, t0, initial_domain, {}, {}});
+    result.minima.assign(static_cast<size_t>(num_extrema), StateExtremum{inf, t0, initial_domain, {}, {}});
+    consider_extremum(result, t0, initial_domain, x0, sens ? &S : nullptr);
+  }
 
   auto finish = [&](StopReason reason, double tf, const VectorXd& xf, int domain_f) {
     result.stop_reason = reason;
@@ -629,6 +753,7 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
   for (;;) {
     begin_segment(current, t, t_end);
     ++result.stats.reinits;
+    scan_from = t;
     TrajectorySegment* segment = nullptr;
     if (record) {
       auto& seg = result.segments.emplace_back();
@@ -641,12 +766,17 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
     }
 
     for (;;) {
-      const int task = every_step ? CV_ONE_STEP : CV_NORMAL;
+      // One step per call when extrema are scanned: the step sequence is the same as CV_NORMAL's.
+      const int task = every_step || num_extrema > 0 ? CV_ONE_STEP : CV_NORMAL;
       const double tout = sampled ? std::min(t0 + static_cast<double>(sample_index) * options.sample_dt, t_end) : t_end;
       sunrealtype t_return = t;
       const int flag = CVode(cvode, tout, y, &t_return, task);
       rethrow_pending();
       if (flag < 0) return fail(flag, t_return, cvodes_message);
+      if (num_extrema > 0) {
+        scan_step(result, scan_from, t_return, current);
+        scan_from = t_return;
+      }
 
       if (flag == CV_ROOT_RETURN) {
         require_cvodes(CVodeGetRootInfo(cvode, roots_found.data()), "CVodeGetRootInfo");
@@ -695,6 +825,7 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
           M_minus = S;
           M_minus.noalias() += f_minus * dtau;
         }
+        if (num_extrema > 0) consider_extremum(result, tau, current, x_minus, sens ? &M_minus : nullptr);
 
         if (transition.is_terminal()) {
           if (options.record_events) result.events.push_back({tau, current, -1, guard, x_minus, x_minus});
@@ -716,6 +847,8 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
           M_plus.rightCols(np) += reset_dp;
         }
         const int next = transition.next_domain;
+        if (num_extrema > 0 && !(stop_here && stop.side == StopCondition::Side::before_reset))
+          consider_extremum(result, tau, next, x_plus, sens ? &M_plus : nullptr);
         if (options.record_events) result.events.push_back({tau, current, next, guard, x_minus, x_plus});
 
         const bool limit = !stop_here && result.num_events >= options.max_events;
@@ -751,6 +884,14 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
 
       // A plain step or output time.
       const bool at_end = flag == CV_TSTOP_RETURN || t_return >= t_end;
+      // Every step's end is a candidate too: the sign test above misses an extremum that falls on
+      // a step boundary, where r·ẋ changes sign between two interpolants rather than inside one.
+      if (num_extrema > 0 && !at_end)
+        consider_extremum_lazily(result, t_return, current, as_eigen(y, n), [&]() -> const MatrixXd* {
+          if (!sens) return nullptr;
+          read_sensitivities();
+          return &S;
+        });
       if (segment != nullptr) {
         if (sampled && !at_end) ++sample_index;
         record_sample(*segment, t_return, as_eigen(y, n));
@@ -760,11 +901,12 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
           read_sensitivities();
           result.jacobians = split(S, RowVectorXd::Zero(ns));
         }
+        if (num_extrema > 0) consider_extremum(result, t_return, current, as_eigen(y, n), sens ? &S : nullptr);
         if (!stop_in_time) result.message = "reached t0 + t_max = " + std::to_string(t_limit);
         finish(stop_in_time ? StopReason::reached_stop_time : StopReason::t_max, t_return, as_eigen(y, n), current);
         return result;
       }
-      if (every_step || sampled) {
+      if (every_step || sampled || num_extrema > 0) {
         // CVODES counts its step limit per call; one call per step or sample needs our own count.
         long steps = 0;
         require_cvodes(CVodeGetNumSteps(cvode, &steps), "CVodeGetNumSteps");

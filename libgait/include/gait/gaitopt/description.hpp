@@ -82,7 +82,7 @@ struct EndBound {
 
 struct ConstraintSettings {
   bool torque_limits = true;   ///< ∫ max(0, |u_i| − u_max,i)² dt ≤ path_tolerance
-  bool workspace = true;       ///< the robot file's [[limits]] at every phase boundary and on the Bézier hull
+  bool workspace = true;       ///< the robot file's [[limits]] over every phase (its extrema) and on the Bézier hull
   bool normal_force = true;    ///< ∫ max(0, F_min − F_N)² dt ≤ path_tolerance
   bool friction = true;        ///< ∫ max(0, |F_T| − μ F_N)² dt ≤ path_tolerance
   bool clearance = true;       ///< ∫ max(0, c(s) − z_toe)² dt ≤ path_tolerance

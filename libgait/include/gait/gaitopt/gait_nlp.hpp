@@ -24,7 +24,8 @@
 ///                   path                 Σ_k of the closed loop's violation integrals ≤ tolerance
 ///                   speed                step length / step time = v (± tolerance)
 ///                   fraction.<domain>    time in a domain / step time within bounds
-///                   workspace            robot-file limits at every phase end (not pinned ones)
+///                   workspace            the largest and smallest value of every robot-file
+///                                        limit over each phase (not pinned ones)
 ///   cost            energy_per_distance, torque_squared or cost_of_transport (description.hpp)
 ///
 /// Values are computed lazily per point (simulations without sensitivities), Jacobians on
@@ -137,6 +138,10 @@ class GaitNlp {
 
   /// Settings of the phase simulations (tolerances, t_max, one event).
   sim::SimulationOptions simulation_options(bool sensitivities) const;
+
+  /// Names of the rows of the "workspace" set, "<limit>.max@<phase>" (the limit's largest value
+  /// over the phase, bounded above) and "<limit>.min@<phase>" (its smallest, bounded below).
+  const std::vector<std::string>& workspace_row_names() const;
 
  private:
   struct Impl;

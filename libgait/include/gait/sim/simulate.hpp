@@ -40,6 +40,13 @@ struct SimulationOptions {
   double sample_dt = 0.0;         ///< trajectory sampling period [s]; 0 = every internal step
   bool record_trajectory = true;  ///< keep per-domain trajectory segments (off for optimisation)
   bool record_events = true;      ///< keep the event log (x-, x+ of every event)
+  /// Rows r (m × state_dim, empty for none) of linear functions r·x whose largest and smallest
+  /// values over the run are reported in SimulationResult::maxima / minima, with their derivatives
+  /// when sensitivities are on. A path constraint held only where a run starts and ends misses
+  /// what the state does in between; these are the between. Candidates: the initial state, the
+  /// states just before and after every event, the final state, and every interior extremum,
+  /// located inside an internal step on CVODES's own interpolant where r·ẋ changes sign.
+  Eigen::MatrixXd extremum_rows;
 
   /// Throws ConfigError naming the first bad field.
   void validate() const;
@@ -124,6 +131,17 @@ struct StepJacobians {
   Eigen::RowVectorXd dtf_dp;   ///< 1 x np
 };
 
+/// The largest or smallest value of one SimulationOptions::extremum_rows row over a run. At an
+/// interior extremum r·ẋ = 0, so the derivative is that of r·x at the fixed time (r S(t*)); at an
+/// event or the final state it is the total one, the event time's dependence included.
+struct StateExtremum {
+  double value = 0.0;
+  double time = 0.0;
+  int domain = -1;
+  Eigen::RowVectorXd d_dx0;  ///< 1 x n, with sensitivities only
+  Eigen::RowVectorXd d_dp;   ///< 1 x np, with sensitivities only
+};
+
 /// Integrator work, summed over all flow segments.
 struct IntegratorStats {
   long steps = 0;
@@ -150,6 +168,8 @@ struct SimulationResult {
   std::vector<Event> events;                ///< if record_events
   std::optional<StepJacobians> jacobians;   ///< if sensitivities and the run ended by a stop
                                             ///< condition, a safety limit or a terminal guard
+  std::vector<StateExtremum> maxima, minima;  ///< one per SimulationOptions::extremum_rows row;
+                                              ///< over the part of the run before it stopped
   IntegratorStats stats;
 
   /// True when the run ended as asked by the StopCondition.
