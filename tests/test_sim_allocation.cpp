@@ -6,6 +6,8 @@
 // allocations made by CVODES (C malloc), Eigen (std::malloc) and the C++ runtime are all counted.
 #include <gtest/gtest.h>
 
+#include <string>
+
 #include <cstddef>
 
 #include "gait/sim/simulate.hpp"
@@ -106,19 +108,23 @@ long allocations_of_run(gait::sim::Simulator& simulator, const StopCondition& st
 TEST(SimAllocation, AllocationsDoNotGrowWithStepsOrEvents) {
   if (!GAIT_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocation counting is unavailable under AddressSanitizer";
   const KickedOscillator model;
-  for (bool sensitivities : {false, true}) {
+  for (int variant = 0; variant < 4; ++variant) {
+    const bool sensitivities = variant % 2 == 1, scanned = variant >= 2;
     SimulationOptions options;
     options.sensitivities = sensitivities;
     options.record_trajectory = false;
     options.record_events = false;
     options.max_step = 0.01;  // many steps per event
+    // Extrema of two state functions: new maxima and minima keep coming as the kicks pump the motion.
+    if (scanned) options.extremum_rows = (MatrixXd(2, 2) << 1.0, 0.0, 0.3, 1.0).finished();
     gait::sim::Simulator simulator(model, options);
     int events_short = 0, events_long = 0;
     long steps_short = 0, steps_long = 0;
     allocations_of_run(simulator, StopCondition::at_time(1.0), &events_short, &steps_short);  // warm-up
     const long short_run = allocations_of_run(simulator, StopCondition::at_time(2.0), &events_short, &steps_short);
     const long long_run = allocations_of_run(simulator, StopCondition::at_time(12.0), &events_long, &steps_long);
-    SCOPED_TRACE(sensitivities ? "with sensitivities" : "without sensitivities");
+    SCOPED_TRACE(std::string(sensitivities ? "with sensitivities" : "without sensitivities") +
+                 (scanned ? ", scanning for extrema" : ""));
     ASSERT_GT(events_long, events_short + 5);
     ASSERT_GT(steps_long, 5 * steps_short);
     EXPECT_EQ(long_run, short_run) << "allocations: " << short_run << " for " << steps_short << " steps and "

@@ -292,6 +292,7 @@ struct Simulator::Impl {
   N_Vector* interpolated_sens = nullptr;   ///< the sensitivities at an interior extremum
   VectorXd slope_begin, slope_end;         ///< r·ẋ at both ends of the step being scanned
   MatrixXd S_interior;
+  RowVectorXd extremum_derivative;
   double scan_from = 0.0;                  ///< where the next internal step to scan begins
 
   Impl(const HybridSystem& sys, const SimulationOptions& opts) : system(&sys), options(opts) {
@@ -331,6 +332,8 @@ struct Simulator::Impl {
                         " columns, the system's state has " + std::to_string(n));
     slope_begin.resize(num_extrema);
     slope_end.resize(num_extrema);
+    S_interior.resize(n, ns);
+    extremum_derivative.resize(ns);
 
     require_cvodes(SUNContext_Create(nullptr, &context), "SUNContext_Create");
     try {
@@ -572,12 +575,13 @@ struct Simulator::Impl {
   }
 
   // A candidate state for every extremum row; D is its total derivative w.r.t. (x0, p), if known.
-  void consider_extremum(SimulationResult& result, double t, int at_domain, const VectorXd& x, const MatrixXd* D) {
+  void consider_extremum(SimulationResult& result, double t, int at_domain, Eigen::Ref<const VectorXd> x,
+                         const MatrixXd* D) {
     consider_extremum_lazily(result, t, at_domain, x, [D] { return D; });
   }
   // The same with the derivative computed only if the state is a new extremum of some row.
   template <class Derivative>
-  void consider_extremum_lazily(SimulationResult& result, double t, int at_domain, const VectorXd& x,
+  void consider_extremum_lazily(SimulationResult& result, double t, int at_domain, Eigen::Ref<const VectorXd> x,
                                 Derivative&& derivative) {
     const MatrixXd* D = nullptr;
     bool known = false;
@@ -595,14 +599,15 @@ struct Simulator::Impl {
     }
   }
 
-  void record_extremum(StateExtremum& e, int row, double v, double t, int at_domain, const MatrixXd* D) const {
+  // Allocation-free once the result's extrema are sized (they are, at the start of a run).
+  void record_extremum(StateExtremum& e, int row, double v, double t, int at_domain, const MatrixXd* D) {
     e.value = v;
     e.time = t;
     e.domain = at_domain;
     if (D == nullptr) return;
-    const RowVectorXd d = options.extremum_rows.row(row) * *D;
-    e.d_dx0 = d.head(n);
-    e.d_dp = d.tail(np);
+    extremum_derivative.noalias() = options.extremum_rows.row(row) * *D;
+    e.d_dx0 = extremum_derivative.head(n);
+    e.d_dp = extremum_derivative.tail(np);
   }
 
   // r·ẋ(t) of every row, on the interpolant of the last internal step.
@@ -651,7 +656,6 @@ struct Simulator::Impl {
       const MatrixXd* D = nullptr;
       if (options.sensitivities) {
         require_cvodes(CVodeGetSensDky(cvode, t_star, 0, interpolated_sens), "CVodeGetSensDky");
-        S_interior.resize(n, ns);
         for (int j = 0; j < ns; ++j) S_interior.col(j) = as_eigen(interpolated_sens[j], n);
         D = &S_interior;
       }
@@ -730,8 +734,9 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
   }
   if (num_extrema > 0) {
     const double inf = std::numeric_limits<double>::infinity();
-    result.maxima.assign(static_cast<size_t>(num_extrema), StateExtremum{-inf, t0, initial_domain, {}, {}});
-    result.minima.assign(static_cast<size_t>(num_extrema), StateExtremum{inf, t0, initial_domain, {}, {}});
+    const RowVectorXd no_dx0 = sens ? RowVectorXd::Zero(n) : RowVectorXd(), no_dp = sens ? RowVectorXd::Zero(np) : RowVectorXd();
+    result.maxima.assign(static_cast<size_t>(num_extrema), StateExtremum{-inf, t0, initial_domain, no_dx0, no_dp});
+    result.minima.assign(static_cast<size_t>(num_extrema), StateExtremum{inf, t0, initial_domain, no_dx0, no_dp});
     consider_extremum(result, t0, initial_domain, x0, sens ? &S : nullptr);
   }
 
