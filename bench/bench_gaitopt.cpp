@@ -31,8 +31,9 @@ struct Setup {
   std::unique_ptr<gaitopt::GaitNlp> nlp;
 };
 
-Setup make(const std::string& problem_file) {
+Setup make(const std::string& problem_file, bool seeded_sensitivities = true) {
   Setup s{gaitopt::load_optimisation_problem(test::source_path("problems/" + problem_file)), {}, nullptr};
+  s.problem.description.simulation.seeded_sensitivities = seeded_sensitivities;
   s.start = gaitopt::initial_gait(s.problem, s.problem.description.speed);
   s.nlp = std::make_unique<gaitopt::GaitNlp>(s.problem.closed_loop, s.problem.description, s.problem.description.speed,
                                              s.start);
@@ -66,8 +67,10 @@ void solve(benchmark::State& state, const char* problem_file, opt::DerivativeMod
   state.SetLabel(std::string(opt::to_string(last.status)) + " (" + last.solver_status + ")");
 }
 
-void evaluation(benchmark::State& state, const char* problem_file, bool jacobian) {
-  const Setup s = make(problem_file);
+// seeded: sensitivities along the decision variables each phase depends on (the default), else
+// along all of its start state and parameters (n + np columns), chained with dz/dw afterwards.
+void evaluation(benchmark::State& state, const char* problem_file, bool jacobian, bool seeded = true) {
+  const Setup s = make(problem_file, seeded);
   const opt::Problem& P = s.nlp->problem();
   Eigen::VectorXd w = P.initial_point();
   int k = 0;
@@ -92,11 +95,19 @@ void BM_MabelEvaluation_Values(benchmark::State& state) { evaluation(state, "mab
 void BM_MabelEvaluation_Jacobian(benchmark::State& state) { evaluation(state, "mabel_running.toml", true); }
 void BM_RabbitEvaluation_Values(benchmark::State& state) { evaluation(state, "rabbit_walking.toml", false); }
 void BM_RabbitEvaluation_Jacobian(benchmark::State& state) { evaluation(state, "rabbit_walking.toml", true); }
+void BM_MabelEvaluation_JacobianAllColumns(benchmark::State& state) {
+  evaluation(state, "mabel_running.toml", true, false);
+}
+void BM_RabbitEvaluation_JacobianAllColumns(benchmark::State& state) {
+  evaluation(state, "rabbit_walking.toml", true, false);
+}
 
 BENCHMARK(BM_RabbitEvaluation_Values)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RabbitEvaluation_Jacobian)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RabbitEvaluation_JacobianAllColumns)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MabelEvaluation_Values)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_MabelEvaluation_Jacobian)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MabelEvaluation_JacobianAllColumns)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RabbitWalking_Exact)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(BM_RabbitWalking_FiniteDifference)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(BM_MabelRunning_Exact)->Unit(benchmark::kSecond)->Iterations(1);

@@ -250,6 +250,54 @@ TEST(SimLinear, SensitivitiesMatchCentralDifferencesThroughSeveralEvents) {
   }
 }
 
+// Seeded sensitivities along k directions Z of z = (x0, p) are the full Jacobian times Z, through
+// several events (the saltation terms with dg/dp Z_p and dDelta/dp Z_p instead of dg/dp, dDelta/dp)
+// and at a fixed time; extrema carry their derivatives along Z too.
+TEST(SimLinear, SeededSensitivitiesAreTheFullJacobianAlongTheSeeds) {
+  const LinearOscillator model(GuardDirection::falling);
+  const int n = 3, np = 6, k = 4;
+  MatrixXd Z(n + np, k);
+  Z << 1.0, 0.0, 0.3, -0.2,  //
+      0.0, 0.5, 0.1, 0.0,    //
+      0.0, 0.0, -0.7, 0.4,   //
+      0.2, 0.0, 0.0, 1.0,    //
+      0.0, 1.0, 0.0, -0.3,   //
+      0.0, 0.0, 0.6, 0.0,    //
+      -0.4, 0.0, 0.0, 0.2,   //
+      0.0, 0.3, 0.0, 0.0,    //
+      0.0, 0.0, 1.0, 0.5;
+  SimulationOptions full = tight();
+  full.extremum_rows = (MatrixXd(1, 3) << 0.0, 1.0, 0.5).finished();
+  SimulationOptions seeded = full;
+  seeded.sensitivity_directions = k;
+  for (const auto& stop : {StopCondition::at_event(0, 0, StopCondition::Side::after_reset, 3),
+                           StopCondition::at_event(0, 0, StopCondition::Side::before_reset, 2),
+                           StopCondition::at_time(6.1)}) {
+    const auto a = gait::sim::simulate(model, 0, 0.0, oscillator_x0(), oscillator_params(), stop, full);
+    gait::sim::Simulator simulator(model, seeded);
+    const auto b = simulator.run(0, 0.0, oscillator_x0(), oscillator_params(), stop, Z);
+    ASSERT_TRUE(a.reached_stop() && b.reached_stop()) << a.message << b.message;
+    ASSERT_TRUE(b.directional_jacobians.has_value());
+    EXPECT_FALSE(b.jacobians.has_value());
+    MatrixXd full_dz(n + 1, n + np);
+    full_dz << a.jacobians->dxf_dx0, a.jacobians->dxf_dp, a.jacobians->dtf_dx0, a.jacobians->dtf_dp;
+    MatrixXd directional(n + 1, k);
+    directional << b.directional_jacobians->dxf, b.directional_jacobians->dtf;
+    SCOPED_TRACE("events " + std::to_string(a.num_events));
+    // Not bit for bit: the error test sees other columns, so the steps differ (tolerance 1e-11).
+    expect_matrix_near(directional, full_dz * Z, 1e-6, 1e-9);
+    RowVectorXd extremum(n + np);
+    extremum << a.maxima[0].d_dx0, a.maxima[0].d_dp;
+    expect_matrix_near(b.maxima[0].d_dseed, extremum * Z, 1e-6, 1e-9);
+  }
+  gait::sim::Simulator simulator(model, seeded);
+  EXPECT_THROW(simulator.run(0, 0.0, oscillator_x0(), oscillator_params(), StopCondition::at_time(1.0)),
+               gait::ConfigError);
+  EXPECT_THROW(simulator.run(0, 0.0, oscillator_x0(), oscillator_params(), StopCondition::at_time(1.0),
+                             MatrixXd::Ones(n + np, k + 1)),
+               gait::ConfigError);
+}
+
 // The step map onto the section g = 0 stays on it: g(x_f(z), p) = 0 for all z, so
 // dg/dx dxf/dx0 = 0 and dg/dx dxf/dp = -dg/dp (here dg/dx = e1, dg/dd = -1).
 TEST(SimLinear, StepMapJacobianIsTangentToTheSection) {

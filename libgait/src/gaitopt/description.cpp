@@ -321,7 +321,7 @@ void read_solver(TableReader& t, SolverSettings& s) {
 
 void read_simulation(TableReader& t, SimulationSettings& s) {
   hzd::check_keys(t, {"rel_tol", "abs_tol", "max_phase_time", "model_jacobians", "difference_step",
-                      "sensitivity_error_control"});
+                      "sensitivity_error_control", "sensitivity_columns"});
   s.rel_tol = positive(t, "rel_tol", 1e-8);
   s.abs_tol = positive(t, "abs_tol", 1e-9);
   s.max_phase_time = positive(t, "max_phase_time", 3.0);
@@ -334,6 +334,13 @@ void read_simulation(TableReader& t, SimulationSettings& s) {
     t.fail("model_jacobians", "expected \"automatic\" or \"central_difference\", got \"" + jacobians + "\"");
   s.difference_step = positive(t, "difference_step", 6e-6);
   s.sensitivity_error_control = t.optional_boolean("sensitivity_error_control").value_or(false);
+  const std::string columns = t.optional_string("sensitivity_columns").value_or("decision_variables");
+  if (columns == "decision_variables")
+    s.seeded_sensitivities = true;
+  else if (columns == "state_and_parameters")
+    s.seeded_sensitivities = false;
+  else
+    t.fail("sensitivity_columns", "expected \"decision_variables\" or \"state_and_parameters\", got \"" + columns + "\"");
   if (s.difference_step > 1e-2) t.fail("difference_step", "must be <= 1e-2 (a relative step)");
 }
 

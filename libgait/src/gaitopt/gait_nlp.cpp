@@ -178,6 +178,10 @@ struct Core {
   }
 
   mutable std::unique_ptr<sim::Simulator> values_simulator, sensitivity_simulator;
+  // With seeded sensitivities: one simulator per phase, integrating only the directions of the
+  // decision variables the phase depends on (its seed count differs from phase to phase).
+  mutable std::vector<std::unique_ptr<sim::Simulator>> seeded_simulators;
+  bool seeded = true;
   mutable Evaluation cache;
 
   sim::SimulationOptions simulation_options(bool sensitivities) const {
@@ -268,18 +272,42 @@ struct Core {
       e.failure = "a phase starts with zero phase rate (hybrid invariance undefined)";
       return e;
     }
+    const bool seeded_run = jacobians && seeded;
     auto& simulator = jacobians ? sensitivity_simulator : values_simulator;
-    if (!simulator)
+    if (!simulator && !seeded_run)
       simulator = std::make_unique<sim::Simulator>(jacobians ? sensitivity_system() : *cl, simulation_options(jacobians));
     e.ok = true;
     const auto& layout = cl->state_layout();
     for (size_t k = 0; k < phases.size(); ++k) {
       const Phase& ph = phases[k];
       PhaseEvaluation& r = e.phases[k];
+      const int off = start_offset[k];
       const Eigen::VectorXd z = start(w, static_cast<int>(k));
       const Eigen::VectorXd x0 = cl->make_state(ph.domain, z.head(n), z.tail(n), e.p);
-      const sim::SimulationResult run = simulator->run(
-          ph.domain, 0.0, x0, e.p, sim::StopCondition::at_event(ph.domain, ph.end_guard, sim::StopCondition::Side::before_reset));
+      const auto stop = sim::StopCondition::at_event(ph.domain, ph.end_guard, sim::StopCondition::Side::before_reset);
+      std::vector<int> columns;
+      sim::SimulationResult run;
+      if (seeded_run) {
+        // Seed directions: the phase's decision variables, dz/dw_j = (dx0/dw_j, dp/dw_j).
+        columns = phase_columns(static_cast<int>(k));
+        const auto k_cols = static_cast<Eigen::Index>(columns.size());
+        if (seeded_simulators.size() != phases.size()) seeded_simulators.resize(phases.size());
+        auto& seeded_simulator = seeded_simulators[k];
+        if (!seeded_simulator) {
+          sim::SimulationOptions o = simulation_options(true);
+          o.sensitivity_directions = static_cast<int>(k_cols);
+          seeded_simulator = std::make_unique<sim::Simulator>(sensitivity_system(), o);
+        }
+        Eigen::MatrixXd seeds = Eigen::MatrixXd::Zero(N + np, k_cols);
+        for (Eigen::Index c = 0; c < k_cols; ++c) {
+          const int j = columns[static_cast<size_t>(c)], entry = j - off;
+          if (entry >= 0 && entry < 2 * n) seeds(entry < n ? layout.q_offset + entry : layout.dq_offset + entry - n, c) = 1.0;
+          seeds.bottomRows(np).col(c) = e.dp.col(j);
+        }
+        run = seeded_simulator->run(ph.domain, 0.0, x0, e.p, stop, seeds);
+      } else {
+        run = simulator->run(ph.domain, 0.0, x0, e.p, stop);
+      }
       if (run.stop_reason != sim::StopReason::reached_stop_event || !run.final_state.allFinite()) {
         r.failure = ph.name + ": " + sim::to_string(run.stop_reason) + (run.message.empty() ? "" : " (" + run.message + ")");
         e.ok = false;
@@ -299,34 +327,60 @@ struct Core {
         r.min_value[i] = run.minima[static_cast<size_t>(i)].value;
       }
       if (!jacobians) continue;
-      const sim::StepJacobians& J = *run.jacobians;
-      const int off = start_offset[k];
-      r.d_minus = J.dxf_dp * e.dp;
-      r.d_minus.middleCols(off, n) += J.dxf_dx0.middleCols(layout.q_offset, n);
-      r.d_minus.middleCols(off + n, n) += J.dxf_dx0.middleCols(layout.dq_offset, n);
-      r.d_duration = J.dtf_dp * e.dp;
-      r.d_duration.segment(off, n) += J.dtf_dx0.segment(layout.q_offset, n);
-      r.d_duration.segment(off + n, n) += J.dtf_dx0.segment(layout.dq_offset, n);
+      if (seeded_run) {
+        const sim::DirectionalJacobians& J = *run.directional_jacobians;
+        r.d_minus = Eigen::MatrixXd::Zero(N, nw);
+        r.d_duration = Eigen::RowVectorXd::Zero(nw);
+        for (size_t c = 0; c < columns.size(); ++c) {
+          r.d_minus.col(columns[c]) = J.dxf.col(static_cast<Eigen::Index>(c));
+          r.d_duration[columns[c]] = J.dtf[static_cast<Eigen::Index>(c)];
+        }
+      } else {
+        const sim::StepJacobians& J = *run.jacobians;
+        r.d_minus = J.dxf_dp * e.dp;
+        r.d_minus.middleCols(off, n) += J.dxf_dx0.middleCols(layout.q_offset, n);
+        r.d_minus.middleCols(off + n, n) += J.dxf_dx0.middleCols(layout.dq_offset, n);
+        r.d_duration = J.dtf_dp * e.dp;
+        r.d_duration.segment(off, n) += J.dtf_dx0.segment(layout.q_offset, n);
+        r.d_duration.segment(off + n, n) += J.dtf_dx0.segment(layout.dq_offset, n);
+      }
       Eigen::MatrixXd Rx = Eigen::MatrixXd::Zero(N, N), Rp = Eigen::MatrixXd::Zero(N, np);
       sensitivity_system().reset_jacobians(ph.domain, ph.end_guard, r.x_minus, e.p, Rx, Rp);
       r.d_plus = Rx * r.d_minus + Rp * e.dp;
       r.d_max.resize(limits, nw);
       r.d_min.resize(limits, nw);
       for (Eigen::Index i = 0; i < limits; ++i) {
-        r.d_max.row(i) = chained(run.maxima[static_cast<size_t>(i)], e.dp, off);
-        r.d_min.row(i) = chained(run.minima[static_cast<size_t>(i)], e.dp, off);
+        r.d_max.row(i) = chained(run.maxima[static_cast<size_t>(i)], e.dp, off, columns);
+        r.d_min.row(i) = chained(run.minima[static_cast<size_t>(i)], e.dp, off, columns);
       }
     }
     return e;
   }
 
-  // d/dw of a simulated quantity given d/d(x0, p), for a phase whose start (q, q̇) is at `off`.
-  Eigen::RowVectorXd chained(const sim::StateExtremum& x, const Eigen::MatrixXd& dp, int off) const {
+  // d/dw of a simulated quantity given d/d(x0, p), for a phase whose start (q, q̇) is at `off`;
+  // or given its derivatives along the seed directions, the w columns `columns`.
+  Eigen::RowVectorXd chained(const sim::StateExtremum& x, const Eigen::MatrixXd& dp, int off,
+                             const std::vector<int>& columns) const {
+    if (!columns.empty()) {
+      Eigen::RowVectorXd d = Eigen::RowVectorXd::Zero(nw);
+      for (size_t c = 0; c < columns.size(); ++c) d[columns[c]] = x.d_dseed[static_cast<Eigen::Index>(c)];
+      return d;
+    }
     const auto& layout = cl->state_layout();
     Eigen::RowVectorXd d = x.d_dp * dp;
     d.segment(off, n) += x.d_dx0.segment(layout.q_offset, n);
     d.segment(off + n, n) += x.d_dx0.segment(layout.dq_offset, n);
     return d;
+  }
+
+  // The decision-vector columns of the variable sets a phase depends on.
+  std::vector<int> phase_columns(int k) const {
+    std::vector<int> out;
+    for (const auto& name : phase_dependencies(k)) {
+      const opt::SetSpan& s = span(name);
+      for (Eigen::Index j = s.offset; j < s.offset + s.size; ++j) out.push_back(static_cast<int>(j));
+    }
+    return out;
   }
 
   // The variable sets a phase's outcome depends on.
@@ -520,6 +574,7 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
   C.speed = target_speed;
   C.phases = step_phases(cl);
   C.exact = desc.variables.hybrid_invariance == InvarianceMode::exact;
+  C.seeded = desc.simulation.seeded_sensitivities;
   C.n = cl.plant().num_coordinates();
   C.N = cl.state_dim();
   C.np = cl.param_dim();

@@ -219,6 +219,8 @@ void SimulationOptions::validate() const {
   if (!(t_max > 0.0) || !std::isfinite(t_max)) bad("t_max", "must be a positive finite time");
   if (!(sample_dt >= 0.0) || !std::isfinite(sample_dt)) bad("sample_dt", "must be >= 0 (0 = every internal step)");
   if (extremum_rows.size() > 0 && !extremum_rows.allFinite()) bad("extremum_rows", "must be finite");
+  if (sensitivity_directions < 0) bad("sensitivity_directions", "must be >= 0 (0 = all of (x0, p))");
+  if (sensitivity_directions > 0 && !sensitivities) bad("sensitivity_directions", "needs sensitivities = true");
   // The extrema need a return after every internal step, which a sampled trajectory does not give.
   if (extremum_rows.size() > 0 && record_trajectory && sample_dt > 0.0)
     bad("extremum_rows", "cannot be combined with a sampled trajectory (record every step, sample_dt = 0, or none)");
@@ -254,7 +256,9 @@ struct Simulator::Impl {
   SimulationOptions options;
   int n = 0;
   int np = 0;
-  int ns = 0;  // sensitivity columns: n (x0) + np (p)
+  int ns = 0;  // sensitivity columns: n (x0) + np (p), or the seed directions
+  bool seeded = false;
+  MatrixXd seed_x, seed_p;  ///< the seed matrix Z split into its x0 (n) and p (np) rows
 
   SUNContext context = nullptr;
   void* cvode = nullptr;
@@ -302,7 +306,12 @@ struct Simulator::Impl {
     if (n < 1) throw ConfigError("HybridSystem::state_dim() must be >= 1, got " + std::to_string(n));
     if (np < 0) throw ConfigError("HybridSystem::param_dim() must be >= 0, got " + std::to_string(np));
     if (system->num_domains() < 1) throw ConfigError("HybridSystem::num_domains() must be >= 1");
-    ns = n + np;
+    seeded = options.sensitivity_directions > 0;
+    ns = seeded ? options.sensitivity_directions : n + np;
+    if (seeded) {
+      seed_x.resize(n, ns);
+      seed_p.resize(np, ns);
+    }
 
     x_cb.resize(n);
     jacobian_cache_x.resize(n);
@@ -448,7 +457,8 @@ struct Simulator::Impl {
     }
   }
 
-  // All sensitivity columns at once: sdot_j = df/dx s_j + df/dz_j, with df/dz = [0 | df/dp].
+  // All sensitivity columns at once: sdot_j = df/dx s_j + df/dz_j, with df/dz = [0 | df/dp]
+  // (seeded: df/dz Z = df/dp Z_p).
   static int sens_rhs_callback(int num_sens, sunrealtype t, N_Vector y, N_Vector /*ydot*/, N_Vector* yS,
                                N_Vector* ySdot, void* user_data, N_Vector, N_Vector) {
     auto& self = *static_cast<Impl*>(user_data);
@@ -457,10 +467,11 @@ struct Simulator::Impl {
       // One matrix product for all columns (blocked, vectorised) instead of one product each.
       for (int j = 0; j < num_sens; ++j) self.sens_cb.col(j) = as_eigen(yS[j], self.n);
       self.sens_dot_cb.leftCols(num_sens).noalias() = self.dfdx_cb * self.sens_cb.leftCols(num_sens);
+      if (self.seeded) self.sens_dot_cb.noalias() += self.dfdp_cb * self.seed_p;
       for (int j = 0; j < num_sens; ++j) {
         auto sdot = as_eigen(ySdot[j], self.n);
         sdot = self.sens_dot_cb.col(j);
-        if (j >= self.n) sdot += self.dfdp_cb.col(j - self.n);
+        if (!self.seeded && j >= self.n) sdot += self.dfdp_cb.col(j - self.n);
       }
       return self.dfdx_cb.allFinite() && self.dfdp_cb.allFinite() ? 0 : 1;
     } catch (...) {
@@ -606,6 +617,10 @@ struct Simulator::Impl {
     e.domain = at_domain;
     if (D == nullptr) return;
     extremum_derivative.noalias() = options.extremum_rows.row(row) * *D;
+    if (seeded) {
+      e.d_dseed = extremum_derivative;
+      return;
+    }
     e.d_dx0 = extremum_derivative.head(n);
     e.d_dp = extremum_derivative.tail(np);
   }
@@ -661,6 +676,13 @@ struct Simulator::Impl {
       }
       record_extremum(e, i, v, t_star, at_domain, D);
     }
+  }
+
+  void set_jacobians(SimulationResult& result, const MatrixXd& dx_dz, const RowVectorXd& dt_dz) const {
+    if (seeded)
+      result.directional_jacobians = DirectionalJacobians{dx_dz, dt_dz};
+    else
+      result.jacobians = split(dx_dz, dt_dz);
   }
 
   StepJacobians split(const MatrixXd& dx_dz, const RowVectorXd& dt_dz) const {
@@ -728,15 +750,23 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
   double t = t0;
   int stop_occurrences = 0;
   x_start = x0;
-  if (sens) {
+  if (sens && seeded) {
+    S = seed_x;
+  } else if (sens) {
     S.setZero();
     S.leftCols(n).setIdentity();
   }
   if (num_extrema > 0) {
     const double inf = std::numeric_limits<double>::infinity();
-    const RowVectorXd no_dx0 = sens ? RowVectorXd::Zero(n) : RowVectorXd(), no_dp = sens ? RowVectorXd::Zero(np) : RowVectorXd();
-    result.maxima.assign(static_cast<size_t>(num_extrema), StateExtremum{-inf, t0, initial_domain, no_dx0, no_dp});
-    result.minima.assign(static_cast<size_t>(num_extrema), StateExtremum{inf, t0, initial_domain, no_dx0, no_dp});
+    StateExtremum none{-inf, t0, initial_domain, {}, {}, {}};
+    if (sens && seeded) none.d_dseed = RowVectorXd::Zero(ns);
+    if (sens && !seeded) {
+      none.d_dx0 = RowVectorXd::Zero(n);
+      none.d_dp = RowVectorXd::Zero(np);
+    }
+    result.maxima.assign(static_cast<size_t>(num_extrema), none);
+    none.value = inf;
+    result.minima.assign(static_cast<size_t>(num_extrema), none);
     consider_extremum(result, t0, initial_domain, x0, sens ? &S : nullptr);
   }
 
@@ -824,7 +854,10 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
           }
           // dtau/dz = -(dg/dx S- + [0 | dg/dp]) / (dg/dx f- + dg/dt)
           dtau.noalias() = -dgdx * S;
-          dtau.tail(np) -= dgdp;
+          if (seeded)
+            dtau.noalias() -= dgdp * seed_p;
+          else
+            dtau.tail(np) -= dgdp;
           dtau /= rate;
           // Total derivative of the pre-event state x(tau(z)-; z).
           M_minus = S;
@@ -836,7 +869,7 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
           if (options.record_events) result.events.push_back({tau, current, -1, guard, x_minus, x_minus});
           result.terminal_reason = transition.reason;
           result.message = "terminal guard '" + system->guard_name(current, guard) + "': " + transition.reason;
-          if (sens) result.jacobians = split(M_minus, dtau);
+          if (sens) set_jacobians(result, M_minus, dtau);
           finish(StopReason::terminal_guard, tau, x_minus, current);
           return result;
         }
@@ -849,7 +882,10 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
           require_shape(reset_dp, n, np, "reset_jacobians (dx_plus_dp)");
           // Total derivative of the post-event state Delta(x(tau(z)-; z), p).
           M_plus.noalias() = reset_dx * M_minus;
-          M_plus.rightCols(np) += reset_dp;
+          if (seeded)
+            M_plus.noalias() += reset_dp * seed_p;
+          else
+            M_plus.rightCols(np) += reset_dp;
         }
         const int next = transition.next_domain;
         if (num_extrema > 0 && !(stop_here && stop.side == StopCondition::Side::before_reset))
@@ -859,7 +895,7 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
         const bool limit = !stop_here && result.num_events >= options.max_events;
         if (stop_here || limit) {
           const bool before = stop_here && stop.side == StopCondition::Side::before_reset;
-          if (sens) result.jacobians = before ? split(M_minus, dtau) : split(M_plus, dtau);
+          if (sens) set_jacobians(result, before ? M_minus : M_plus, dtau);
           if (limit) result.message = "reached max_events = " + std::to_string(options.max_events);
           const StopReason reason = limit ? StopReason::max_events
                                     : stop.kind == StopCondition::Kind::at_event ? StopReason::reached_stop_event
@@ -904,7 +940,7 @@ SimulationResult Simulator::Impl::run(int initial_domain, double t0, const Vecto
       if (at_end) {
         if (sens) {
           read_sensitivities();
-          result.jacobians = split(S, RowVectorXd::Zero(ns));
+          set_jacobians(result, S, RowVectorXd::Zero(ns));
         }
         if (num_extrema > 0) consider_extremum(result, t_return, current, as_eigen(y, n), sens ? &S : nullptr);
         if (!stop_in_time) result.message = "reached t0 + t_max = " + std::to_string(t_limit);
@@ -934,7 +970,21 @@ const SimulationOptions& Simulator::options() const { return impl_->options; }
 
 SimulationResult Simulator::run(int initial_domain, double t0, const Eigen::VectorXd& x0, const Eigen::VectorXd& p,
                                 const StopCondition& stop) {
+  if (impl_->seeded)
+    throw ConfigError("seeded sensitivities (sensitivity_directions > 0): pass the seed matrix to run()");
   return impl_->run(initial_domain, t0, x0, p, stop);
+}
+
+SimulationResult Simulator::run(int initial_domain, double t0, const Eigen::VectorXd& x0, const Eigen::VectorXd& p,
+                                const StopCondition& stop, const Eigen::MatrixXd& seeds) {
+  Impl& s = *impl_;
+  if (!s.seeded) throw ConfigError("a seed matrix needs sensitivity_directions > 0 in the simulation options");
+  if (seeds.rows() != s.n + s.np || seeds.cols() != s.ns || !seeds.allFinite())
+    throw ConfigError("seed matrix is " + std::to_string(seeds.rows()) + " x " + std::to_string(seeds.cols()) +
+                      ", expected a finite (n + np) x k = " + std::to_string(s.n + s.np) + " x " + std::to_string(s.ns));
+  s.seed_x = seeds.topRows(s.n);
+  s.seed_p = seeds.bottomRows(s.np);
+  return s.run(initial_domain, t0, x0, p, stop);
 }
 
 SimulationResult simulate(const HybridSystem& system, int initial_domain, double t0, const Eigen::VectorXd& x0,

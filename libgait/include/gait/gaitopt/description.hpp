@@ -168,6 +168,9 @@ struct SimulationSettings {
   /// accurate to the finite-difference noise; with difference-quotient model Jacobians, on, the
   /// quotients' round-off makes tight tolerances unreachable.
   bool sensitivity_error_control = false;
+  /// Sensitivity columns of a Jacobian evaluation: one per decision variable a phase depends on
+  /// (seeded, the default), or all of the phase's start state and parameters (n + np columns).
+  bool seeded_sensitivities = true;
 };
 
 /// The cold-start heuristic (gait/gaitopt/initial_guess.hpp).

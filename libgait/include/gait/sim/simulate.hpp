@@ -35,6 +35,12 @@ struct SimulationOptions {
   double t_max = 60.0;            ///< safety limit on simulated time after t0 [s] (> 0)
   bool sensitivities = false;     ///< compute dxf/dz and dtf/dz, z = (x0, p)
   bool sensitivity_error_control = true;  ///< include sensitivities in CVODES's local error test
+  /// 0: sensitivities with respect to all of z = (x0, p), n + np columns. k > 0: along k given
+  /// directions of z only, the columns of the seed matrix Z ((n + np) × k) that
+  /// Simulator::run then takes; the results hold the derivatives along them
+  /// (SimulationResult::directional_jacobians, StateExtremum::d_dseed). An optimiser needs only the
+  /// directions of its decision variables: fewer columns to integrate and to error-test.
+  int sensitivity_directions = 0;
   SensitivityCorrector sensitivity_corrector = SensitivityCorrector::staggered;
   Method method = Method::cvodes_bdf;     ///< both use Newton iterations with a dense user Jacobian
   double sample_dt = 0.0;         ///< trajectory sampling period [s]; 0 = every internal step
@@ -140,6 +146,14 @@ struct StateExtremum {
   int domain = -1;
   Eigen::RowVectorXd d_dx0;  ///< 1 x n, with sensitivities only
   Eigen::RowVectorXd d_dp;   ///< 1 x np, with sensitivities only
+  Eigen::RowVectorXd d_dseed;  ///< 1 x k instead, with seeded sensitivities
+};
+
+/// Derivatives of the final state and time along the seed directions (n × k, 1 × k), for
+/// SimulationOptions::sensitivity_directions = k > 0: d xf / dz · Z.
+struct DirectionalJacobians {
+  Eigen::MatrixXd dxf;
+  Eigen::RowVectorXd dtf;
 };
 
 /// Integrator work, summed over all flow segments.
@@ -168,6 +182,7 @@ struct SimulationResult {
   std::vector<Event> events;                ///< if record_events
   std::optional<StepJacobians> jacobians;   ///< if sensitivities and the run ended by a stop
                                             ///< condition, a safety limit or a terminal guard
+  std::optional<DirectionalJacobians> directional_jacobians;  ///< the same, with seeded sensitivities
   std::vector<StateExtremum> maxima, minima;  ///< one per SimulationOptions::extremum_rows row;
                                               ///< over the part of the run before it stopped
   IntegratorStats stats;
@@ -206,6 +221,11 @@ class Simulator {
   /// rethrows any exception thrown by the system's methods.
   SimulationResult run(int initial_domain, double t0, const Eigen::VectorXd& x0, const Eigen::VectorXd& p,
                        const StopCondition& stop);
+  /// The same with seeded sensitivities (SimulationOptions::sensitivity_directions = k > 0): Z is
+  /// the (n + np) × k seed matrix. Throws ConfigError if the options are not seeded, Z has another
+  /// shape or is not finite (and the plain run() throws it for seeded options).
+  SimulationResult run(int initial_domain, double t0, const Eigen::VectorXd& x0, const Eigen::VectorXd& p,
+                       const StopCondition& stop, const Eigen::MatrixXd& seeds);
 
   const SimulationOptions& options() const;
 
