@@ -1,5 +1,5 @@
 // The MABEL running closed loop (problems/mabel_running.toml): one step (stance → flight →
-// stance, three events) without and with exact sensitivities, the central-difference step
+// stance, three events) without and with exact sensitivities (and one RABBIT walking step), the central-difference step
 // Jacobians over the whole initial state and parameter set in the same run, the simulation speed
 // as a multiple of real time, and the pieces of one right-hand side.
 //
@@ -88,6 +88,39 @@ void BM_MabelStep(benchmark::State& state) {
   report(state, r, cpu, "plain " + std::to_string(state.range(0)) + (state.range(1) ? " adams" : ""));
 }
 BENCHMARK(BM_MabelStep)->Args({6, 0})->Args({8, 0})->Args({6, 1})->Args({8, 1})->Unit(benchmark::kMillisecond);
+
+// RABBIT walking (problems/rabbit_walking.toml): one step, single support until heel strike. It
+// has no compliant mode, so its step count shows what the closed loop's evaluation cost alone
+// allows (docs/simulation.md, "Real time").
+struct RabbitSetup {
+  hzd::Problem problem;
+  int domain = 0;
+  Eigen::VectorXd x0;
+  int heel_strike = -1;
+
+  RabbitSetup() : problem(hzd::load_problem(std::string(GAIT_SOURCE_DIR) + "/problems/rabbit_walking.toml")) {
+    const auto start = hzd::initial_state(*problem.closed_loop, problem.gait);
+    domain = start.first;
+    x0 = start.second;
+    heel_strike = problem.closed_loop->guard_index(domain, "heel_strike");
+  }
+};
+
+/// One RABBIT step at rel_tol 10^-range(0); range(1) = 1 for Adams instead of BDF.
+void BM_RabbitStep(benchmark::State& state) {
+  static const RabbitSetup s;
+  const double tol = std::pow(10.0, -static_cast<double>(state.range(0)));
+  const auto method = state.range(1) ? sim::SimulationOptions::Method::cvodes_adams : sim::SimulationOptions::Method::cvodes_bdf;
+  sim::Simulator simulator(*s.problem.closed_loop, options(tol, false, method));
+  sim::SimulationResult r;
+  const double c0 = cpu_seconds();
+  for (auto _ : state)
+    r = simulator.run(s.domain, 0.0, s.x0, s.problem.gait.parameters, sim::StopCondition::at_event(s.domain, s.heel_strike));
+  const double cpu = (cpu_seconds() - c0) / static_cast<double>(state.iterations());
+  if (!r.reached_stop()) state.SkipWithError(("step did not complete: " + r.message).c_str());
+  report(state, r, cpu, "rabbit " + std::to_string(state.range(0)) + (state.range(1) ? " adams" : ""));
+}
+BENCHMARK(BM_RabbitStep)->Args({6, 0})->Args({6, 1})->Args({4, 1})->Unit(benchmark::kMillisecond);
 
 void BM_MabelStepExactSensitivities(benchmark::State& state) {
   const Setup& s = setup();
