@@ -92,12 +92,13 @@ class KickedOscillator : public HybridSystem {
   }
 };
 
-long allocations_of_run(gait::sim::Simulator& simulator, const StopCondition& stop, int* events, long* steps) {
+long allocations_of_run(gait::sim::Simulator& simulator, const StopCondition& stop, int* events, long* steps,
+                        const MatrixXd* seeds = nullptr) {
   const VectorXd x0 = (VectorXd(2) << 1.0, 0.0).finished();
   const VectorXd p = (VectorXd(3) << 6.0, 0.2, 0.1).finished();
   allocation_count = 0;
   counting = true;
-  const auto result = simulator.run(0, 0.0, x0, p, stop);
+  const auto result = seeds != nullptr ? simulator.run(0, 0.0, x0, p, stop, *seeds) : simulator.run(0, 0.0, x0, p, stop);
   counting = false;
   EXPECT_TRUE(result.reached_stop()) << result.message;
   *events = result.num_events;
@@ -108,8 +109,10 @@ long allocations_of_run(gait::sim::Simulator& simulator, const StopCondition& st
 TEST(SimAllocation, AllocationsDoNotGrowWithStepsOrEvents) {
   if (!GAIT_COUNT_ALLOCATIONS) GTEST_SKIP() << "allocation counting is unavailable under AddressSanitizer";
   const KickedOscillator model;
-  for (int variant = 0; variant < 4; ++variant) {
-    const bool sensitivities = variant % 2 == 1, scanned = variant >= 2;
+  // Seeded sensitivities along two directions of (x0, p).
+  const MatrixXd seeds = (MatrixXd(5, 2) << 1.0, 0.0, 0.0, 0.5, 0.2, 0.0, 0.0, 1.0, 0.3, -0.4).finished();
+  for (int variant = 0; variant < 6; ++variant) {
+    const bool sensitivities = variant % 2 == 1 || variant >= 4, scanned = variant >= 2, seeded = variant >= 4;
     SimulationOptions options;
     options.sensitivities = sensitivities;
     options.record_trajectory = false;
@@ -117,14 +120,16 @@ TEST(SimAllocation, AllocationsDoNotGrowWithStepsOrEvents) {
     options.max_step = 0.01;  // many steps per event
     // Extrema of two state functions: new maxima and minima keep coming as the kicks pump the motion.
     if (scanned) options.extremum_rows = (MatrixXd(2, 2) << 1.0, 0.0, 0.3, 1.0).finished();
+    if (seeded) options.sensitivity_directions = 2;
+    const MatrixXd* seed = seeded ? &seeds : nullptr;
     gait::sim::Simulator simulator(model, options);
     int events_short = 0, events_long = 0;
     long steps_short = 0, steps_long = 0;
-    allocations_of_run(simulator, StopCondition::at_time(1.0), &events_short, &steps_short);  // warm-up
-    const long short_run = allocations_of_run(simulator, StopCondition::at_time(2.0), &events_short, &steps_short);
-    const long long_run = allocations_of_run(simulator, StopCondition::at_time(12.0), &events_long, &steps_long);
+    allocations_of_run(simulator, StopCondition::at_time(1.0), &events_short, &steps_short, seed);  // warm-up
+    const long short_run = allocations_of_run(simulator, StopCondition::at_time(2.0), &events_short, &steps_short, seed);
+    const long long_run = allocations_of_run(simulator, StopCondition::at_time(12.0), &events_long, &steps_long, seed);
     SCOPED_TRACE(std::string(sensitivities ? "with sensitivities" : "without sensitivities") +
-                 (scanned ? ", scanning for extrema" : ""));
+                 (scanned ? ", scanning for extrema" : "") + (seeded ? ", seeded" : ""));
     ASSERT_GT(events_long, events_short + 5);
     ASSERT_GT(steps_long, 5 * steps_short);
     EXPECT_EQ(long_run, short_run) << "allocations: " << short_run << " for " << steps_short << " steps and "
