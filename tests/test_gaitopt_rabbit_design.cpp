@@ -1,7 +1,9 @@
-// RABBIT walking designed from its problem file's cold start, as `gait optimize` runs it: Ipopt
-// converges, the gait passes the acceptance checks by simulation, and SLSQP started at Ipopt's
-// optimum finds no lower cost (issue #5's acceptance on RABBIT; the cold-start SLSQP solve that
-// reaches the same cost takes minutes and is measured in bench/bench_gaitopt instead).
+// RABBIT walking designed from its problem file's cold start, as `gait optimize` runs it: the
+// design converges (Ipopt, or SLSQP finishing from Ipopt's best point when Ipopt hovers: which one
+// depends on roundoff), the gait passes the acceptance checks by simulation, Ipopt's best point is
+// within 1 % of the optimum, and SLSQP started at the optimum finds no lower cost (issue #5's
+// acceptance on RABBIT; the cold-start SLSQP solve that reaches the same cost takes minutes and is
+// measured in bench/bench_gaitopt instead).
 #include <gtest/gtest.h>
 
 #include <string>
@@ -23,7 +25,7 @@ TEST(RabbitWalkingDesign, ColdStartConvergesToAGaitThatPassesEveryCheck) {
       test::shipped_problem_copy("rabbit_walking.toml", "gaitopt_rabbit_design"));
   const double speed = problem.description.speed;
   gaitopt::DesignOptions options;
-  options.solve.max_time = 900.0;  // measured: 76 s, 268 iterations, on the 2-core machine under load
+  options.solve.max_time = 900.0;  // measured: 73-79 s on the 2-core machine
   const gaitopt::DesignResult design =
       gaitopt::design_gait(problem, speed, gaitopt::initial_gait(problem, speed), options, factory);
   const gaitopt::OptimiseResult& r = design.result;
@@ -34,6 +36,13 @@ TEST(RabbitWalkingDesign, ColdStartConvergesToAGaitThatPassesEveryCheck) {
   EXPECT_NEAR(m.speed, speed, 0.01 * speed);
   EXPECT_GT(m.min_normal_force, 0.0);
   EXPECT_GT(m.min_toe_clearance, 0.0);
+
+  // Ipopt and SLSQP reach the same optimum: when SLSQP finished the design, Ipopt's own best
+  // feasible point must already be within 1 % of it.
+  if (design.main_solve && !design.main_solve->best_point.empty()) {
+    const double ipopt_cost = design.main_solve->best_point.objective() / design.nlp->cost_weight();
+    EXPECT_NEAR(ipopt_cost, r.best_cost, 0.01 * r.best_cost) << "Ipopt's best point and the finished optimum differ";
+  }
 
   // SLSQP from Ipopt's optimum: a lower feasible cost would mean Ipopt stopped short.
   const gaitopt::GaitNlp warm(problem.closed_loop, problem.description, speed, r.best);

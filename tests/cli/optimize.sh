@@ -53,7 +53,8 @@ echo "$log" | grep -q "solver lm, target speed" || fail "main solve header missi
 # result then is the finisher's): the report comes from the main solve.
 finished="$out_dir/finished.toml"
 sed "s|\.\./data/robots/|$src/data/robots/|" "$rabbit" >"$finished"
-sed -i 's/^\[optimisation.solver\]$/[optimisation.solver]\nfinish_with = "fpsqp"/' "$finished"
+sed -i 's/^finish_with = .*$/finish_with = "fpsqp"/' "$finished"
+grep -q '^finish_with = "fpsqp"$' "$finished" || fail "could not set finish_with in $finished"
 log=$("$gait" optimize "$finished" -o "$out_dir/finished.h5" --derivative-test --max-iterations 0 2>&1); rc=$?
 [ "$rc" -eq 1 ] || fail "derivative test with a finishing solve: exit $rc, expected 1 ($log)"
 echo "$log" | grep -q "finishing solve (fpsqp)" || fail "no finishing solve: $log"
