@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "gait/errors.hpp"
+#include "gait/numerics/bracketed_root.hpp"
 
 namespace gait::gaitopt {
 
@@ -66,34 +67,14 @@ std::vector<SlipSample> integrate_to_extension(const SlipModel& model, State s, 
     if (r_next >= r0 && (next[0] * next[2] + next[1] * next[3]) > 0.0) {
       // Liftoff inside this step: regula falsi (Illinois) on r(τ) − r₀ over RK4 steps of size τ,
       // which is smooth in τ and in the initial state.
-      double a = 0.0, fa = std::hypot(s[0], s[1]) - r0;
-      double b = step, fb = r_next - r0;
-      State at_b = next;
-      int side = 0;
-      for (int it = 0; it < 200 && std::abs(b - a) > 1e-15 * step; ++it) {
-        const double c = (fa == fb) ? 0.5 * (a + b) : b - fb * (b - a) / (fb - fa);
-        const State at_c = rk4_step(model, s, c);
-        const double fc = std::hypot(at_c[0], at_c[1]) - r0;
-        if (fc == 0.0) {
-          b = c;
-          at_b = at_c;
-          break;
-        }
-        if ((fc > 0.0) == (fb > 0.0)) {
-          b = c;
-          fb = fc;
-          at_b = at_c;
-          if (side == -1) fa *= 0.5;
-          side = -1;
-        } else {
-          a = c;
-          fa = fc;
-          if (side == 1) fb *= 0.5;
-          side = 1;
-        }
-        if (std::abs(fb) < 1e-15 * r0) break;
-      }
-      samples.push_back(make_sample(model, t + b, at_b));
+      // The bracket's b end keeps the sign of r_next − r₀: the leg at or just past r₀.
+      const auto excess = [&](double tau) {
+        const State at = rk4_step(model, s, tau);
+        return std::hypot(at[0], at[1]) - r0;
+      };
+      const double b = numerics::illinois_root(excess, 0.0, step, std::hypot(s[0], s[1]) - r0, r_next - r0,
+                                               1e-15 * step, 1e-15 * r0, 200).b;
+      samples.push_back(make_sample(model, t + b, b == step ? next : rk4_step(model, s, b)));
       return samples;
     }
     s = next;

@@ -14,6 +14,7 @@
 #include <string>
 #include <utility>
 
+#include "gait/numerics/bracketed_root.hpp"
 #include "gait/sim/simulate.hpp"
 
 namespace gait::sim {
@@ -645,25 +646,7 @@ struct Simulator::Impl {
         require_cvodes(CVodeGetDky(cvode, t, 1, interpolated), "CVodeGetDky");
         return options.extremum_rows.row(i).dot(as_eigen(interpolated, n));
       };
-      double lo = a, hi = b, flo = fa0, fhi = fb0, t_star = 0.5 * (a + b);
-      int side = 0;
-      for (int iteration = 0; iteration < 60 && hi - lo > 1e-13 * (1.0 + std::abs(hi)); ++iteration) {
-        t_star = (lo * fhi - hi * flo) / (fhi - flo);
-        if (!(t_star > lo && t_star < hi)) t_star = 0.5 * (lo + hi);
-        const double f = slope(t_star);
-        if (f == 0.0) break;
-        if ((f > 0.0) == (flo > 0.0)) {
-          lo = t_star;
-          flo = f;
-          if (side == -1) fhi *= 0.5;
-          side = -1;
-        } else {
-          hi = t_star;
-          fhi = f;
-          if (side == +1) flo *= 0.5;
-          side = +1;
-        }
-      }
+      const double t_star = numerics::illinois_root(slope, a, b, fa0, fb0, 1e-13 * (1.0 + std::abs(b)), 0.0, 60).last;
       require_cvodes(CVodeGetDky(cvode, t_star, 0, interpolated), "CVodeGetDky");
       const double v = options.extremum_rows.row(i).dot(as_eigen(interpolated, n));
       StateExtremum& e = maximum ? result.maxima[static_cast<size_t>(i)] : result.minima[static_cast<size_t>(i)];
