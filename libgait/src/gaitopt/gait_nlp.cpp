@@ -181,6 +181,7 @@ struct Core {
   // With seeded sensitivities: one simulator per phase, integrating only the directions of the
   // decision variables the phase depends on (its seed count differs from phase to phase).
   mutable std::vector<std::unique_ptr<sim::Simulator>> seeded_simulators;
+  mutable std::vector<std::vector<int>> seeded_columns;  // per phase: phase_columns(k)
   bool seeded = true;
   mutable Evaluation cache;
 
@@ -289,15 +290,19 @@ struct Core {
       sim::SimulationResult run;
       if (seeded_run) {
         // Seed directions: the phase's decision variables, dz/dw_j = (dx0/dw_j, dp/dw_j).
-        columns = phase_columns(static_cast<int>(k));
-        const auto k_cols = static_cast<Eigen::Index>(columns.size());
-        if (seeded_simulators.size() != phases.size()) seeded_simulators.resize(phases.size());
+        if (seeded_simulators.size() != phases.size()) {
+          seeded_simulators.resize(phases.size());
+          seeded_columns.resize(phases.size());
+        }
         auto& seeded_simulator = seeded_simulators[k];
         if (!seeded_simulator) {
+          seeded_columns[k] = phase_columns(static_cast<int>(k));
           sim::SimulationOptions o = simulation_options(true);
-          o.sensitivity_directions = static_cast<int>(k_cols);
+          o.sensitivity_directions = static_cast<int>(seeded_columns[k].size());
           seeded_simulator = std::make_unique<sim::Simulator>(sensitivity_system(), o);
         }
+        columns = seeded_columns[k];
+        const auto k_cols = static_cast<Eigen::Index>(columns.size());
         Eigen::MatrixXd seeds = Eigen::MatrixXd::Zero(N + np, k_cols);
         for (Eigen::Index c = 0; c < k_cols; ++c) {
           const int j = columns[static_cast<size_t>(c)], entry = j - off;

@@ -340,10 +340,12 @@ struct Simulator::Impl {
     if (num_extrema > 0 && options.extremum_rows.cols() != n)
       throw ConfigError("simulation option extremum_rows: has " + std::to_string(options.extremum_rows.cols()) +
                         " columns, the system's state has " + std::to_string(n));
-    slope_begin.resize(num_extrema);
-    slope_end.resize(num_extrema);
-    S_interior.resize(n, ns);
-    extremum_derivative.resize(ns);
+    if (num_extrema > 0) {
+      slope_begin.resize(num_extrema);
+      slope_end.resize(num_extrema);
+      S_interior.resize(n, ns);
+      extremum_derivative.resize(ns);
+    }
 
     require_cvodes(SUNContext_Create(nullptr, &context), "SUNContext_Create");
     try {
