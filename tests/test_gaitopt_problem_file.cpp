@@ -143,6 +143,31 @@ settle_steps = 3
   EXPECT_EQ(d.initial_guess.posture[0].first, "q_Tor");
 }
 
+// A file's pass-through iteration limit (NLopt's maxeval, Ipopt's max_iter) holds when nothing
+// overrides it; --max-iterations (OptimiseOptions::max_iterations) overrides it with the rest.
+TEST(OptimisationProblemFile, AnExplicitIterationLimitOverridesThePassThroughOnes) {
+  gait::gaitopt::OptimisationDescription d;
+  d.solver.name = "ipopt";
+  d.solver.max_iterations = 300;
+  d.solver.options = {{"max_iter", 700}, {"tol_test", 3}};
+  d.solver.options_by_solver["nlopt-slsqp"] = {{"maxeval", 5000}, {"xtol_rel", 1e-12}};
+  gait::gaitopt::OptimiseOptions from_file, slsqp;
+  slsqp.solver = "nlopt-slsqp";
+  EXPECT_EQ(gait::gaitopt::solver_options(d, from_file).solver_specific.count("max_iter"), 1u);
+  EXPECT_EQ(gait::gaitopt::solver_options(d, slsqp).solver_specific.count("maxeval"), 1u);
+  gait::gaitopt::OptimiseOptions limited = from_file;
+  limited.max_iterations = 2;
+  const auto ipopt = gait::gaitopt::solver_options(d, limited);
+  EXPECT_EQ(ipopt.max_iterations, 2);
+  EXPECT_EQ(ipopt.solver_specific.count("max_iter"), 0u);
+  EXPECT_EQ(ipopt.solver_specific.count("tol_test"), 1u);
+  slsqp.max_iterations = 2;
+  const auto nlopt = gait::gaitopt::solver_options(d, slsqp);
+  EXPECT_EQ(nlopt.max_iterations, 2);
+  EXPECT_EQ(nlopt.solver_specific.count("maxeval"), 0u);
+  EXPECT_EQ(nlopt.solver_specific.count("xtol_rel"), 1u);
+}
+
 TEST(OptimisationProblemFile, DefaultsWhenOnlyTheSpeedIsGiven) {
   const auto problem = load_optimisation_problem(write_problem("defaults", "[optimisation]\nspeed = 0.5\n"));
   const auto& d = problem.description;

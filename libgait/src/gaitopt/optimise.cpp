@@ -446,6 +446,12 @@ opt::SolverOptions solver_options(const OptimisationDescription& description, co
   } else if (const auto it = s.options_by_solver.find(solver); it != s.options_by_solver.end()) {
     o.solver_specific = it->second;
   }
+  // An explicit limit (--max-iterations) overrides the file's, its pass-through iteration limits
+  // (NLopt's maxeval, Ipopt's max_iter) included: they would otherwise be applied after it.
+  if (options.max_iterations) {
+    o.solver_specific.erase("maxeval");
+    o.solver_specific.erase("max_iter");
+  }
   return o;
 }
 
