@@ -6,7 +6,8 @@
 //
 // Counters: iterations, model points (distinct NLP points simulated, finite-difference steps
 // included), seconds per point, final cost, largest violation, converged (1/0). The evaluation
-// benchmarks alone (seconds): --benchmark_filter=Evaluation. Results: docs/optimisation.md.
+// benchmarks alone (seconds): --benchmark_filter=Evaluation. The argument is the number of threads
+// simulating the phases of a step (/1 against /2 is the parallel speed-up). Results: docs/optimisation.md.
 #include <benchmark/benchmark.h>
 
 #include <fstream>
@@ -31,9 +32,11 @@ struct Setup {
   std::unique_ptr<gaitopt::GaitNlp> nlp;
 };
 
-Setup make(const std::string& problem_file, bool seeded_sensitivities = true) {
+// threads: phases simulated concurrently (SimulationSettings::threads; RABBIT's step is one phase).
+Setup make(const std::string& problem_file, bool seeded_sensitivities = true, int threads = 1) {
   Setup s{gaitopt::load_optimisation_problem(test::source_path("problems/" + problem_file)), {}, nullptr};
   s.problem.description.simulation.seeded_sensitivities = seeded_sensitivities;
+  s.problem.description.simulation.threads = threads;
   s.start = gaitopt::initial_gait(s.problem, s.problem.description.speed);
   s.nlp = std::make_unique<gaitopt::GaitNlp>(s.problem.closed_loop, s.problem.description, s.problem.description.speed,
                                              s.start);
@@ -43,7 +46,7 @@ Setup make(const std::string& problem_file, bool seeded_sensitivities = true) {
 // The whole design as `gait optimize` runs it (feasibility stages, main solve, polish, finishing
 // solve: gaitopt::design_gait), timed end to end; the counters are the last solve's.
 void solve(benchmark::State& state, const char* problem_file, opt::DerivativeMode mode) {
-  const Setup s = make(problem_file);
+  const Setup s = make(problem_file, true, static_cast<int>(state.range(0)));
   gaitopt::DesignOptions options;
   options.solve.derivatives = mode;
   // A cap, so that a design that does not converge ends; the label says how it ended.
@@ -70,7 +73,7 @@ void solve(benchmark::State& state, const char* problem_file, opt::DerivativeMod
 // seeded: sensitivities along the decision variables each phase depends on (the default), else
 // along all of its start state and parameters (n + np columns), chained with dz/dw afterwards.
 void evaluation(benchmark::State& state, const char* problem_file, bool jacobian, bool seeded = true) {
-  const Setup s = make(problem_file, seeded);
+  const Setup s = make(problem_file, seeded, static_cast<int>(state.range(0)));
   const opt::Problem& P = s.nlp->problem();
   Eigen::VectorXd w = P.initial_point();
   int k = 0;
@@ -102,16 +105,16 @@ void BM_RabbitEvaluation_JacobianAllColumns(benchmark::State& state) {
   evaluation(state, "rabbit_walking.toml", true, false);
 }
 
-BENCHMARK(BM_RabbitEvaluation_Values)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_RabbitEvaluation_Jacobian)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_RabbitEvaluation_JacobianAllColumns)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_MabelEvaluation_Values)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_MabelEvaluation_Jacobian)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_MabelEvaluation_JacobianAllColumns)->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_RabbitWalking_Exact)->Unit(benchmark::kSecond)->Iterations(1);
-BENCHMARK(BM_RabbitWalking_FiniteDifference)->Unit(benchmark::kSecond)->Iterations(1);
-BENCHMARK(BM_MabelRunning_Exact)->Unit(benchmark::kSecond)->Iterations(1);
-BENCHMARK(BM_MabelRunning_FiniteDifference)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_RabbitEvaluation_Values)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RabbitEvaluation_Jacobian)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RabbitEvaluation_JacobianAllColumns)->Arg(1)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MabelEvaluation_Values)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MabelEvaluation_Jacobian)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_MabelEvaluation_JacobianAllColumns)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RabbitWalking_Exact)->Arg(1)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_RabbitWalking_FiniteDifference)->Arg(1)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_MabelRunning_Exact)->Arg(1)->Arg(2)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_MabelRunning_FiniteDifference)->Arg(1)->Arg(2)->Unit(benchmark::kSecond)->Iterations(1);
 
 }  // namespace
 

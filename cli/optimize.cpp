@@ -39,6 +39,7 @@ struct OptimizeOptions {
   bool derivative_test = false;
   std::optional<double> derivative_test_step;
   std::optional<double> rel_tol, abs_tol;
+  int jobs = 0;  // 0: one thread per core
   bool json = false;
   bool quiet = false;
 };
@@ -47,6 +48,7 @@ int run(const OptimizeOptions& o) {
   gaitopt::OptimisationProblem problem = gaitopt::load_optimisation_problem(o.problem);
   if (o.rel_tol) problem.description.simulation.rel_tol = *o.rel_tol;
   if (o.abs_tol) problem.description.simulation.abs_tol = *o.abs_tol;
+  problem.description.simulation.threads = o.jobs;
   if (o.derivative_test_step) {
     if (!o.derivative_test) throw ConfigError("--derivative-test-step needs --derivative-test");
     gaitopt::SolverSettings& settings = problem.description.solver;
@@ -192,6 +194,9 @@ void register_optimize(CLI::App& app, Commands& commands) {
       ->check(CLI::PositiveNumber);
   sub->add_option("--rtol", options->rel_tol, "CVODES relative tolerance of the step simulations (overrides optimisation.simulation.rel_tol)")
       ->check(CLI::PositiveNumber);
+  sub->add_option("-J,--jobs", options->jobs,
+                  "Threads simulating the phases of a step concurrently (default: the machine's cores; the result does not depend on it)")
+      ->check(CLI::Range(1, 256));
   sub->add_option("--atol", options->abs_tol, "CVODES absolute tolerance (overrides optimisation.simulation.abs_tol)")
       ->check(CLI::PositiveNumber);
   sub->add_flag("--json", options->json, "Print a JSON summary on stdout (progress goes to stderr)");

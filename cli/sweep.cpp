@@ -369,7 +369,10 @@ int run_sweep(const SweepOptions& o) {
   const std::vector<double> speeds = shard_of(grid, o.shard);
   if (o.jobs < 1) throw ConfigError("--jobs must be >= 1");
   // Load before spawning: a bad problem file is reported once, with its own exit code.
-  const gaitopt::OptimisationProblem problem = gaitopt::load_optimisation_problem(o.problem);
+  gaitopt::OptimisationProblem problem = gaitopt::load_optimisation_problem(o.problem);
+  // One process uses every core for the phases of its step; worker processes share the cores
+  // between them, one each.
+  problem.description.simulation.threads = o.worker ? 1 : 0;
   // Read here, before any worker starts: a bad table is one error with its own exit code.
   std::optional<gaitopt::GaitPoint> init;
   if (!o.init.empty()) init = gaitopt::gait_from_table(io::read_gait_table(o.init), *problem.closed_loop);

@@ -36,7 +36,7 @@ stage() {
 }
 
 "$gait" --version
-stage optimize "$out/optimize.txt" "$gait" optimize "$problem" -o "$gait_file" --max-time "$max_time"
+stage optimize "$out/optimize.txt" "$gait" optimize "$problem" -o "$gait_file" --max-time "$max_time" --jobs "$jobs"
 if [ -f "$gait_file" ]; then
   stage stability "$out/stability.txt" "$gait" stability "$gait_file" -o "$out/eigenvalues_inner_loop.svg"
   stage stability-json "$out/stability.json" "$gait" stability "$gait_file" --json --no-fd

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <limits>
 #include <iomanip>
 #include <random>
@@ -311,6 +312,44 @@ TEST(GaitNlp, WorkspaceRowsAreTheLimitsExtremaOverEachPhase) {
     if (sign * rows[r] > at_ends + 1e-4) ++interior;
   }
   EXPECT_GT(interior, 0);
+}
+
+// Multiple shooting makes the phases of a step independent, and an evaluation may simulate them
+// on several threads (SimulationSettings::threads). Each phase is the same computation on any
+// thread, so values and Jacobians (seeded and all-columns) must equal the serial ones bit for
+// bit, and a step whose phases fail must fail the same way.
+TEST(GaitNlp, PhasesOnSeveralThreadsGiveTheSerialResultBitForBit) {
+  const auto base = gaitopt::load_optimisation_problem(shipped("mabel_running.toml"));
+  const gaitopt::GaitPoint start = gaitopt::initial_gait(base, base.description.speed);
+  struct Outcome {
+    Eigen::VectorXd values, jacobian;
+  };
+  auto evaluate = [&](int threads, bool seeded, double max_phase_time) {
+    gaitopt::OptimisationDescription d = base.description;
+    d.simulation.threads = threads;
+    d.simulation.seeded_sensitivities = seeded;
+    d.simulation.max_phase_time = max_phase_time;
+    const gaitopt::GaitNlp nlp(base.closed_loop, d, d.speed, start);
+    EXPECT_GE(nlp.phases().size(), 3u);
+    opt::Evaluator e(nlp.problem());
+    const Eigen::VectorXd w = nlp.problem().initial_point();
+    return Outcome{e.constraints(w), e.jacobian_values(w)};
+  };
+  for (bool seeded : {true, false}) {
+    const Outcome serial = evaluate(1, seeded, 3.0);
+    ASSERT_TRUE(serial.values.allFinite());
+    for (int threads : {2, 3}) {
+      const Outcome parallel = evaluate(threads, seeded, 3.0);
+      EXPECT_TRUE(parallel.values == serial.values) << threads << " threads, seeded " << seeded;
+      EXPECT_TRUE(parallel.jacobian == serial.jacobian) << threads << " threads, seeded " << seeded;
+    }
+  }
+  // No phase reaches its guard within 10 ms: the evaluation fails, serial or not.
+  const Outcome serial = evaluate(1, true, 0.01), parallel = evaluate(3, true, 0.01);
+  EXPECT_TRUE(serial.values.array().isNaN().any());
+  EXPECT_TRUE((serial.values.array().isNaN() == parallel.values.array().isNaN()).all());
+  for (Eigen::Index i = 0; i < serial.values.size(); ++i)
+    if (!std::isnan(serial.values[i])) EXPECT_EQ(parallel.values[i], serial.values[i]) << "row " << i;
 }
 
 }  // namespace

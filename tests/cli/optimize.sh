@@ -64,6 +64,8 @@ echo "$log" | grep -q "derivative test (Ipopt, first order, at the initial point
 # are noise (RABBIT's cold start: ~150 entries flagged), of steps simulated to 1e-11 they agree.
 "$gait" optimize "$rabbit" -o "$out_dir/x.h5" --derivative-test-step 1e-6 >/dev/null 2>&1; rc=$?
 [ "$rc" -eq 78 ] || fail "--derivative-test-step without --derivative-test: exit $rc, expected 78"
+"$gait" optimize "$rabbit" -o "$out_dir/x.h5" --jobs 0 >/dev/null 2>&1; rc=$?
+[ "$rc" -eq 64 ] || fail "--jobs 0: exit $rc, expected 64 (usage)"
 flagged() {
   "$gait" optimize "$rabbit" -o "$out_dir/dt.h5" --derivative-test --derivative-test-step 1e-6 --max-iterations 0 \
     --rtol "$1" --atol "$2" 2>&1 | sed -n 's/^derivative test (Ipopt, first order, at the initial point): \([0-9]*\) entries flagged$/\1/p'

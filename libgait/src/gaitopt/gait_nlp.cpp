@@ -1,12 +1,15 @@
 #include "gait/gaitopt/gait_nlp.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <exception>
 #include <functional>
 #include <limits>
 #include <map>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "difference_model.hpp"
 #include "gait/errors.hpp"
@@ -177,10 +180,9 @@ struct Core {
     return difference_model ? static_cast<const sim::HybridSystem&>(*difference_model) : *cl;
   }
 
-  mutable std::unique_ptr<sim::Simulator> values_simulator, sensitivity_simulator;
-  // With seeded sensitivities: one simulator per phase, integrating only the directions of the
-  // decision variables the phase depends on (its seed count differs from phase to phase).
-  mutable std::vector<std::unique_ptr<sim::Simulator>> seeded_simulators;
+  // One simulator per phase and kind of run. Seeded ones integrate only the directions of the
+  // decision variables their phase depends on (the seed count differs from phase to phase).
+  mutable std::vector<std::unique_ptr<sim::Simulator>> values_simulators, sensitivity_simulators, seeded_simulators;
   mutable std::vector<std::vector<int>> seeded_columns;  // per phase: phase_columns(k)
   bool seeded = true;
   mutable Evaluation cache;
@@ -274,92 +276,132 @@ struct Core {
       return e;
     }
     const bool seeded_run = jacobians && seeded;
-    auto& simulator = jacobians ? sensitivity_simulator : values_simulator;
-    if (!simulator && !seeded_run)
-      simulator = std::make_unique<sim::Simulator>(jacobians ? sensitivity_system() : *cl, simulation_options(jacobians));
+    // Every phase has its own simulators, so that the phases can run on different threads.
+    auto& simulators = seeded_run ? seeded_simulators : jacobians ? sensitivity_simulators : values_simulators;
+    if (simulators.size() != phases.size()) simulators.resize(phases.size());
+    if (seeded_run && seeded_columns.size() != phases.size()) seeded_columns.resize(phases.size());
+
+    std::vector<std::exception_ptr> errors(phases.size());
+    auto run_phase = [&](size_t k) {
+      try {
+        evaluate_phase(k, w, jacobians, seeded_run, simulators[k], e);
+      } catch (...) {
+        errors[k] = std::current_exception();
+      }
+    };
+    const size_t workers = std::min(phases.size(), thread_count());
+    if (workers <= 1) {
+      // One after the other; a failed phase ends the evaluation (the later ones would not help).
+      for (size_t k = 0; k < phases.size() && !errors[k] && (k == 0 || e.phases[k - 1].ok); ++k) run_phase(k);
+    } else {
+      std::atomic<size_t> next{0};
+      auto worker = [&]() {
+        for (size_t k = next.fetch_add(1); k < phases.size(); k = next.fetch_add(1)) run_phase(k);
+      };
+      std::vector<std::thread> threads;
+      for (size_t t = 1; t < workers; ++t) threads.emplace_back(worker);
+      worker();
+      for (auto& t : threads) t.join();
+    }
+    // The outcome is the serial one whatever ran: the first phase that threw or failed decides,
+    // and the phases after it count as not evaluated.
     e.ok = true;
-    const auto& layout = cl->state_layout();
     for (size_t k = 0; k < phases.size(); ++k) {
-      const Phase& ph = phases[k];
-      PhaseEvaluation& r = e.phases[k];
-      const int off = start_offset[k];
-      const Eigen::VectorXd z = start(w, static_cast<int>(k));
-      const Eigen::VectorXd x0 = cl->make_state(ph.domain, z.head(n), z.tail(n), e.p);
-      const auto stop = sim::StopCondition::at_event(ph.domain, ph.end_guard, sim::StopCondition::Side::before_reset);
-      std::vector<int> columns;
-      sim::SimulationResult run;
-      if (seeded_run) {
-        // Seed directions: the phase's decision variables, dz/dw_j = (dx0/dw_j, dp/dw_j).
-        if (seeded_simulators.size() != phases.size()) {
-          seeded_simulators.resize(phases.size());
-          seeded_columns.resize(phases.size());
-        }
-        auto& seeded_simulator = seeded_simulators[k];
-        if (!seeded_simulator) {
-          seeded_columns[k] = phase_columns(static_cast<int>(k));
-          sim::SimulationOptions o = simulation_options(true);
-          o.sensitivity_directions = static_cast<int>(seeded_columns[k].size());
-          seeded_simulator = std::make_unique<sim::Simulator>(sensitivity_system(), o);
-        }
-        columns = seeded_columns[k];
-        const auto k_cols = static_cast<Eigen::Index>(columns.size());
-        Eigen::MatrixXd seeds = Eigen::MatrixXd::Zero(N + np, k_cols);
-        for (Eigen::Index c = 0; c < k_cols; ++c) {
-          const int j = columns[static_cast<size_t>(c)], entry = j - off;
-          if (entry >= 0 && entry < 2 * n) seeds(entry < n ? layout.q_offset + entry : layout.dq_offset + entry - n, c) = 1.0;
-          seeds.bottomRows(np).col(c) = e.dp.col(j);
-        }
-        run = seeded_simulator->run(ph.domain, 0.0, x0, e.p, stop, seeds);
-      } else {
-        run = simulator->run(ph.domain, 0.0, x0, e.p, stop);
-      }
-      if (run.stop_reason != sim::StopReason::reached_stop_event || !run.final_state.allFinite()) {
-        r.failure = ph.name + ": " + sim::to_string(run.stop_reason) + (run.message.empty() ? "" : " (" + run.message + ")");
+      if (errors[k]) std::rethrow_exception(errors[k]);
+      if (!e.phases[k].ok) {
         e.ok = false;
-        e.failure = r.failure;
-        return e;
-      }
-      r.ok = true;
-      r.duration = run.final_time;
-      r.x_minus = run.final_state;
-      r.x_plus.resize(N);
-      cl->reset(ph.domain, ph.end_guard, r.x_minus, e.p, r.x_plus);
-      const auto limits = static_cast<Eigen::Index>(run.maxima.size());
-      r.max_value.resize(limits);
-      r.min_value.resize(limits);
-      for (Eigen::Index i = 0; i < limits; ++i) {
-        r.max_value[i] = run.maxima[static_cast<size_t>(i)].value;
-        r.min_value[i] = run.minima[static_cast<size_t>(i)].value;
-      }
-      if (!jacobians) continue;
-      if (seeded_run) {
-        const sim::DirectionalJacobians& J = *run.directional_jacobians;
-        r.d_minus = Eigen::MatrixXd::Zero(N, nw);
-        r.d_duration = Eigen::RowVectorXd::Zero(nw);
-        for (size_t c = 0; c < columns.size(); ++c) {
-          r.d_minus.col(columns[c]) = J.dxf.col(static_cast<Eigen::Index>(c));
-          r.d_duration[columns[c]] = J.dtf[static_cast<Eigen::Index>(c)];
-        }
-      } else {
-        const sim::StepJacobians& J = *run.jacobians;
-        r.d_minus = J.dxf_dp * e.dp;
-        r.d_minus.middleCols(off, n) += J.dxf_dx0.middleCols(layout.q_offset, n);
-        r.d_minus.middleCols(off + n, n) += J.dxf_dx0.middleCols(layout.dq_offset, n);
-        r.d_duration = J.dtf_dp * e.dp;
-        r.d_duration.segment(off, n) += J.dtf_dx0.segment(layout.q_offset, n);
-        r.d_duration.segment(off + n, n) += J.dtf_dx0.segment(layout.dq_offset, n);
-      }
-      Eigen::MatrixXd Rx = Eigen::MatrixXd::Zero(N, N), Rp = Eigen::MatrixXd::Zero(N, np);
-      sensitivity_system().reset_jacobians(ph.domain, ph.end_guard, r.x_minus, e.p, Rx, Rp);
-      r.d_plus = Rx * r.d_minus + Rp * e.dp;
-      r.d_max.resize(limits, nw);
-      r.d_min.resize(limits, nw);
-      for (Eigen::Index i = 0; i < limits; ++i) {
-        r.d_max.row(i) = chained(run.maxima[static_cast<size_t>(i)], e.dp, off, columns);
-        r.d_min.row(i) = chained(run.minima[static_cast<size_t>(i)], e.dp, off, columns);
+        e.failure = e.phases[k].failure;
+        for (size_t later = k + 1; later < phases.size(); ++later) e.phases[later] = PhaseEvaluation{};
+        break;
       }
     }
     return e;
+  }
+
+  size_t thread_count() const {
+    const int wanted = description.simulation.threads;
+    if (wanted > 0) return static_cast<size_t>(wanted);
+    return std::max(1u, std::thread::hardware_concurrency());
+  }
+
+  // Simulates phase k of the step at w into e.phases[k]; reads only w, e.p and e.dp, so phases
+  // may run concurrently.
+  void evaluate_phase(size_t k, const Eigen::VectorXd& w, bool jacobians, bool seeded_run,
+                      std::unique_ptr<sim::Simulator>& simulator, Evaluation& e) const {
+    const Phase& ph = phases[k];
+    PhaseEvaluation& r = e.phases[k];
+    const int off = start_offset[k];
+    const auto& layout = cl->state_layout();
+    const Eigen::VectorXd z = start(w, static_cast<int>(k));
+    const Eigen::VectorXd x0 = cl->make_state(ph.domain, z.head(n), z.tail(n), e.p);
+    const auto stop = sim::StopCondition::at_event(ph.domain, ph.end_guard, sim::StopCondition::Side::before_reset);
+    std::vector<int> columns;
+    sim::SimulationResult run;
+    if (seeded_run) {
+      // Seed directions: the phase's decision variables, dz/dw_j = (dx0/dw_j, dp/dw_j).
+      if (!simulator) {
+        seeded_columns[k] = phase_columns(static_cast<int>(k));
+        sim::SimulationOptions o = simulation_options(true);
+        o.sensitivity_directions = static_cast<int>(seeded_columns[k].size());
+        simulator = std::make_unique<sim::Simulator>(sensitivity_system(), o);
+      }
+      columns = seeded_columns[k];
+      const auto k_cols = static_cast<Eigen::Index>(columns.size());
+      Eigen::MatrixXd seeds = Eigen::MatrixXd::Zero(N + np, k_cols);
+      for (Eigen::Index c = 0; c < k_cols; ++c) {
+        const int j = columns[static_cast<size_t>(c)], entry = j - off;
+        if (entry >= 0 && entry < 2 * n) seeds(entry < n ? layout.q_offset + entry : layout.dq_offset + entry - n, c) = 1.0;
+        seeds.bottomRows(np).col(c) = e.dp.col(j);
+      }
+      run = simulator->run(ph.domain, 0.0, x0, e.p, stop, seeds);
+    } else {
+      if (!simulator)
+        simulator = std::make_unique<sim::Simulator>(jacobians ? sensitivity_system() : *cl, simulation_options(jacobians));
+      run = simulator->run(ph.domain, 0.0, x0, e.p, stop);
+    }
+    if (run.stop_reason != sim::StopReason::reached_stop_event || !run.final_state.allFinite()) {
+      r.failure = ph.name + ": " + sim::to_string(run.stop_reason) + (run.message.empty() ? "" : " (" + run.message + ")");
+      return;
+    }
+    r.ok = true;
+    r.duration = run.final_time;
+    r.x_minus = run.final_state;
+    r.x_plus.resize(N);
+    cl->reset(ph.domain, ph.end_guard, r.x_minus, e.p, r.x_plus);
+    const auto limits = static_cast<Eigen::Index>(run.maxima.size());
+    r.max_value.resize(limits);
+    r.min_value.resize(limits);
+    for (Eigen::Index i = 0; i < limits; ++i) {
+      r.max_value[i] = run.maxima[static_cast<size_t>(i)].value;
+      r.min_value[i] = run.minima[static_cast<size_t>(i)].value;
+    }
+    if (!jacobians) return;
+    if (seeded_run) {
+      const sim::DirectionalJacobians& J = *run.directional_jacobians;
+      r.d_minus = Eigen::MatrixXd::Zero(N, nw);
+      r.d_duration = Eigen::RowVectorXd::Zero(nw);
+      for (size_t c = 0; c < columns.size(); ++c) {
+        r.d_minus.col(columns[c]) = J.dxf.col(static_cast<Eigen::Index>(c));
+        r.d_duration[columns[c]] = J.dtf[static_cast<Eigen::Index>(c)];
+      }
+    } else {
+      const sim::StepJacobians& J = *run.jacobians;
+      r.d_minus = J.dxf_dp * e.dp;
+      r.d_minus.middleCols(off, n) += J.dxf_dx0.middleCols(layout.q_offset, n);
+      r.d_minus.middleCols(off + n, n) += J.dxf_dx0.middleCols(layout.dq_offset, n);
+      r.d_duration = J.dtf_dp * e.dp;
+      r.d_duration.segment(off, n) += J.dtf_dx0.segment(layout.q_offset, n);
+      r.d_duration.segment(off + n, n) += J.dtf_dx0.segment(layout.dq_offset, n);
+    }
+    Eigen::MatrixXd Rx = Eigen::MatrixXd::Zero(N, N), Rp = Eigen::MatrixXd::Zero(N, np);
+    sensitivity_system().reset_jacobians(ph.domain, ph.end_guard, r.x_minus, e.p, Rx, Rp);
+    r.d_plus = Rx * r.d_minus + Rp * e.dp;
+    r.d_max.resize(limits, nw);
+    r.d_min.resize(limits, nw);
+    for (Eigen::Index i = 0; i < limits; ++i) {
+      r.d_max.row(i) = chained(run.maxima[static_cast<size_t>(i)], e.dp, off, columns);
+      r.d_min.row(i) = chained(run.minima[static_cast<size_t>(i)], e.dp, off, columns);
+    }
   }
 
   // d/dw of a simulated quantity given d/d(x0, p), for a phase whose start (q, q̇) is at `off`;

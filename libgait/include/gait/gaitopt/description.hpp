@@ -171,6 +171,11 @@ struct SimulationSettings {
   /// Sensitivity columns of a Jacobian evaluation: one per decision variable a phase depends on
   /// (seeded, the default), or all of the phase's start state and parameters (n + np columns).
   bool seeded_sensitivities = true;
+  /// Phases simulated concurrently in one evaluation (multiple shooting makes them independent);
+  /// 0: one thread per core, at most one per phase. The results do not depend on it: each phase
+  /// is the same computation on whichever thread runs it. Not a problem-file key: it says how to
+  /// run, not what to solve (`gait optimize --jobs`).
+  int threads = 1;
 };
 
 /// The cold-start heuristic (gait/gaitopt/initial_guess.hpp).
