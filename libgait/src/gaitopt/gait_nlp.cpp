@@ -9,6 +9,7 @@
 #include <map>
 #include <set>
 #include <sstream>
+#include <system_error>
 #include <thread>
 
 #include "difference_model.hpp"
@@ -292,14 +293,18 @@ struct Core {
     const size_t workers = std::min(phases.size(), thread_count());
     if (workers <= 1) {
       // One after the other; a failed phase ends the evaluation (the later ones would not help).
-      for (size_t k = 0; k < phases.size() && !errors[k] && (k == 0 || e.phases[k - 1].ok); ++k) run_phase(k);
+      for (size_t k = 0; k < phases.size() && (k == 0 || e.phases[k - 1].ok); ++k) run_phase(k);
     } else {
       std::atomic<size_t> next{0};
       auto worker = [&]() {
         for (size_t k = next.fetch_add(1); k < phases.size(); k = next.fetch_add(1)) run_phase(k);
       };
       std::vector<std::thread> threads;
-      for (size_t t = 1; t < workers; ++t) threads.emplace_back(worker);
+      try {
+        for (size_t t = 1; t < workers; ++t) threads.emplace_back(worker);
+      } catch (const std::system_error&) {
+        // No more threads to be had: the ones started and this one share the phases.
+      }
       worker();
       for (auto& t : threads) t.join();
     }
@@ -307,7 +312,10 @@ struct Core {
     // and the phases after it count as not evaluated.
     e.ok = true;
     for (size_t k = 0; k < phases.size(); ++k) {
-      if (errors[k]) std::rethrow_exception(errors[k]);
+      if (errors[k]) {
+        e.has_values = false;  // not a result to return from the cache
+        std::rethrow_exception(errors[k]);
+      }
       if (!e.phases[k].ok) {
         e.ok = false;
         e.failure = e.phases[k].failure;
