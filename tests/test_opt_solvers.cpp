@@ -3,6 +3,7 @@
 // error, bad options; plus Ipopt's derivative checker and concurrent solves.
 #include "gait/errors.hpp"
 #include "gait/opt/problem.hpp"
+#include "gait/opt/solve_session.hpp"
 #include "gait/opt/solver.hpp"
 #include "gait/solvers/factory.hpp"
 
@@ -373,6 +374,56 @@ TEST(OptSolvers, IpoptAndSlsqpAgreeOnTheOptimum) {
   }
 }
 
+// The differenced Hessian of the Lagrangian against HS71's closed-form second derivatives, in
+// scaled solver coordinates (H_z = S H_x S, g scaled) and at HS71's start, where x1 and x2 sit on
+// their upper bounds (their columns are differenced backwards).
+TEST(OptSolvers, DifferencedLagrangianHessianMatchesTheClosedForm) {
+  Hs71Options scaled;
+  scaled.scaling = Eigen::Vector4d(2.0, 0.5, 1.0, 3.0);
+  const Problem problem = hs71(scaled);
+  const SolverOptions options = quiet();
+  gait::opt::SolveSession session(problem, options);
+  const Eigen::VectorXd z = session.initial_z();
+  const Eigen::Vector4d x = z.cwiseProduct(problem.variable_scaling());
+  const Eigen::Vector2d lambda(-0.7, 1.9);
+  const double sigma = 0.8;
+  Eigen::MatrixXd H;
+  ASSERT_TRUE(session.lagrangian_hessian(z.data(), sigma, lambda.data(), 1e-6, H));
+  Eigen::Matrix4d f = Eigen::Matrix4d::Zero(), product = Eigen::Matrix4d::Zero();
+  f(0, 0) = 2 * x[3];
+  f(0, 1) = f(1, 0) = f(0, 2) = f(2, 0) = x[3];
+  f(0, 3) = f(3, 0) = 2 * x[0] + x[1] + x[2];
+  f(1, 3) = f(3, 1) = f(2, 3) = f(3, 2) = x[0];
+  for (int i = 0; i < 4; ++i)
+    for (int j = 0; j < 4; ++j)
+      if (i != j) product(i, j) = x.prod() / (x[i] * x[j]);
+  const Eigen::VectorXd gs = problem.constraint_scaling();
+  const Eigen::Matrix4d Hx = sigma * f + lambda[0] / gs[0] * product + lambda[1] / gs[1] * 2.0 * Eigen::Matrix4d::Identity();
+  const Eigen::Matrix4d S = problem.variable_scaling().asDiagonal();
+  const Eigen::Matrix4d expected = S * Hx * S;
+  EXPECT_LT((H - expected).cwiseAbs().maxCoeff(), 1e-5 * expected.cwiseAbs().maxCoeff()) << H << "\n\n" << expected;
+}
+
+// With hessian_approximation = "exact" the adapter gives Ipopt that differenced Hessian: Newton's
+// method instead of the limited-memory quasi-Newton one. Same optima; on Rosenbrock, where the
+// curvature is everything, in about half the iterations (22 against 47 free, 29 against 55 on the
+// disc). HS71 and HS7, whose quasi-Newton solves are already short, gain nothing (8 against 8,
+// 28 against 9: Newton's path from HS7's start is longer).
+TEST(OptSolvers, IpoptWithTheDifferencedHessianReachesTheSameOptima) {
+  SolverOptions newton_options = quiet();
+  newton_options.solver_specific["hessian_approximation"] = std::string("exact");
+  const std::vector<std::pair<Problem, double>> cases = {
+      {hs71(), hs71_optimum}, {hs7(), -std::sqrt(3.0)}, {rosenbrock(false), 0.0}, {rosenbrock(true), 0.0}};
+  for (size_t k = 0; k < cases.size(); ++k) {
+    const auto& [problem, optimum] = cases[k];
+    const SolveResult quasi_newton = solve_with("ipopt", problem);
+    const SolveResult newton = solve_with("ipopt", problem, newton_options);
+    ASSERT_EQ(newton.status, SolveStatus::converged) << "case " << k << ": " << newton.solver_status;
+    EXPECT_NEAR(newton.objective(), optimum, 1e-6 * std::max(1.0, std::abs(optimum))) << "case " << k;
+    if (k >= 2) EXPECT_LT(newton.iterations, 0.7 * quasi_newton.iterations) << "case " << k;
+  }
+}
+
 TEST(OptSolvers, CobylaSolvesHs71WithoutDerivatives) {
   SolverOptions options = quiet();
   options.max_iterations = 5000;
@@ -455,6 +506,12 @@ TEST(OptSolvers, BadOptionsAreConfigErrors) {
   options.solver_specific = {{"no_such_option", 1}};
   EXPECT_THROW(solve_with("ipopt", hs71(), options), gait::ConfigError);
   options.solver_specific = {{"mu_strategy", 3.0}};  // a string option given a number
+  EXPECT_THROW(solve_with("ipopt", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"hessian_approximation", std::string("bfgs")}};
+  EXPECT_THROW(solve_with("ipopt", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"hessian_step", 1e-4}};  // the differenced Hessian's, without it
+  EXPECT_THROW(solve_with("ipopt", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"hessian_approximation", std::string("exact")}, {"hessian_step", 0.5}};
   EXPECT_THROW(solve_with("ipopt", hs71(), options), gait::ConfigError);
   options.solver_specific = {{"xtol_rell", 1e-8}};
   EXPECT_THROW(solve_with("nlopt-slsqp", hs71(), options), gait::ConfigError);

@@ -8,6 +8,8 @@
 #include <IpSolveStatistics.hpp>
 #include <IpTNLP.hpp>
 
+#include <Eigen/Core>
+
 #include <cstdarg>
 #include <cstdio>
 #include <mutex>
@@ -96,16 +98,42 @@ opt::SolverDerivativeTest parse_derivative_test(const std::string& text, const o
   return test;
 }
 
+// How the adapter gives Ipopt second derivatives: none (Ipopt's limited-memory quasi-Newton
+// matrix), or the Lagrangian's Hessian differenced from the exact first derivatives.
+struct HessianMode {
+  bool differenced = false;
+  double relative_step = 1e-5;
+};
+
 class ProblemTnlp final : public Ipopt::TNLP {
  public:
-  explicit ProblemTnlp(opt::SolveSession& session) : session_(session) {}
+  ProblemTnlp(opt::SolveSession& session, HessianMode hessian) : session_(session), hessian_mode_(hessian) {}
 
   bool get_nlp_info(Index& n, Index& m, Index& nnz_jac_g, Index& nnz_h_lag, IndexStyleEnum& index_style) override {
     n = static_cast<Index>(session_.num_variables());
     m = static_cast<Index>(session_.num_constraints());
     nnz_jac_g = static_cast<Index>(session_.jacobian_nonzeros());
-    nnz_h_lag = 0;  // limited-memory Hessian
+    nnz_h_lag = hessian_mode_.differenced ? n * (n + 1) / 2 : 0;  // dense lower triangle
     index_style = C_STYLE;
+    return true;
+  }
+
+  bool eval_h(Index n, const Number* x, bool, Number obj_factor, Index, const Number* lambda, bool, Index nele_hess,
+              Index* iRow, Index* jCol, Number* values) override {
+    if (!hessian_mode_.differenced) return false;
+    if (values == nullptr) {
+      Index k = 0;
+      for (Index row = 0; row < n; ++row)
+        for (Index col = 0; col <= row; ++col, ++k) {
+          iRow[k] = row;
+          jCol[k] = col;
+        }
+      return k == nele_hess;
+    }
+    if (!session_.lagrangian_hessian(x, obj_factor, lambda, hessian_mode_.relative_step, hessian_)) return false;
+    Index k = 0;
+    for (Index row = 0; row < n; ++row)
+      for (Index col = 0; col <= row; ++col) values[k++] = hessian_(row, col);
     return true;
   }
 
@@ -164,6 +192,8 @@ class ProblemTnlp final : public Ipopt::TNLP {
 
  private:
   opt::SolveSession& session_;
+  HessianMode hessian_mode_;
+  Eigen::MatrixXd hessian_;
   std::vector<double> final_z_;
 };
 
@@ -217,15 +247,38 @@ std::string describe(const opt::OptionValue& value) {
   return "'" + std::get<std::string>(value) + "' (string)";
 }
 
+// The adapter's own option, not Ipopt's: the relative step of the differenced Hessian.
+constexpr const char* kHessianStep = "hessian_step";
+
 // Options this adapter cannot honour, rejected before Ipopt sees them.
 void check_supported(const std::string& name, const opt::OptionValue& value) {
   const std::string* text = std::get_if<std::string>(&value);
   if (name == "linear_solver" && (text == nullptr || *text != "mumps"))
     throw ConfigError("Ipopt option linear_solver = " + describe(value) +
                       " is not usable with this Ipopt build (3.11 with MUMPS, no HSL, no Pardiso); use 'mumps'");
-  if (name == "hessian_approximation" && (text == nullptr || *text != "limited-memory"))
+  if (name == "hessian_approximation" && (text == nullptr || (*text != "limited-memory" && *text != "exact")))
     throw ConfigError("Ipopt option hessian_approximation = " + describe(value) +
-                      ": gait provides no second derivatives; only 'limited-memory' is supported");
+                      ": expected 'limited-memory' or 'exact' (the Lagrangian's Hessian differenced from the exact "
+                      "first derivatives)");
+  if (name == kHessianStep) {
+    const double* step = std::get_if<double>(&value);
+    if (step == nullptr || !(*step > 0.0 && *step <= 1e-1))
+      throw ConfigError(std::string("Ipopt adapter option ") + kHessianStep + " = " + describe(value) +
+                        ": expected a number in (0, 0.1]");
+  }
+}
+
+HessianMode hessian_mode(const opt::SolverOptions& options) {
+  HessianMode mode;
+  for (const auto& [name, value] : options.solver_specific) {
+    if (name == "hessian_approximation") mode.differenced = std::get<std::string>(value) == "exact";
+    if (name == kHessianStep) mode.relative_step = std::get<double>(value);
+  }
+  for (const auto& [name, value] : options.solver_specific)
+    if (name == kHessianStep && !mode.differenced)
+      throw ConfigError(std::string("Ipopt adapter option ") + kHessianStep +
+                        " applies to hessian_approximation = 'exact' only");
+  return mode;
 }
 
 void set_option(Ipopt::IpoptApplication& app, const std::string& name, const opt::OptionValue& value) {
@@ -275,7 +328,8 @@ opt::SolveResult IpoptSolver::solve(const opt::Problem& problem, const opt::Solv
   // scaling); a simulation-based problem need not even evaluate there (Ipopt then gives up with
   // "f could not be evaluated at reference point"). The check belongs at the starting point.
   if (options.derivative_test) set_option(*app, "point_perturbation_radius", 0.0);
-  for (const auto& [name, value] : options.solver_specific) set_option(*app, name, value);
+  for (const auto& [name, value] : options.solver_specific)
+    if (name != kHessianStep) set_option(*app, name, value);
 
   DerivativeTestJournal* capture = nullptr;
   if (options.derivative_test) {
@@ -287,7 +341,7 @@ opt::SolveResult IpoptSolver::solve(const opt::Problem& problem, const opt::Solv
   if (app->Initialize(std::string()) != Ipopt::Solve_Succeeded)
     throw ConfigError("Ipopt could not be initialised with the given options");
 
-  Ipopt::SmartPtr<ProblemTnlp> tnlp = new ProblemTnlp(session);
+  Ipopt::SmartPtr<ProblemTnlp> tnlp = new ProblemTnlp(session, hessian_mode(options));
   Ipopt::ApplicationReturnStatus status = Ipopt::Internal_Error;
   try {
     status = app->OptimizeTNLP(Ipopt::SmartPtr<Ipopt::TNLP>(Ipopt::GetRawPtr(tnlp)));

@@ -1,5 +1,6 @@
 #include "gait/opt/solve_session.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -95,6 +96,42 @@ bool SolveSession::jacobian_values(const double* z, double* values) {
       values[k] = dgdx[static_cast<Eigen::Index>(k)] * jacobian_factor_[k];
     return all_finite(values, jacobian_nonzeros());
   });
+}
+
+bool SolveSession::lagrangian_hessian(const double* z, double objective_factor, const double* multipliers,
+                                      double relative_step, Eigen::MatrixXd& hessian) {
+  const Eigen::Index n = num_variables(), m = num_constraints();
+  const auto& structure = problem_.jacobian_structure();
+  const Eigen::Map<const Eigen::VectorXd> lambda(multipliers, m);
+  Eigen::VectorXd gradient_f(n), values(jacobian_nonzeros());
+  auto lagrangian_gradient = [&]() {
+    Eigen::VectorXd out = objective_factor * gradient_f;
+    for (std::size_t k = 0; k < structure.size(); ++k)
+      out[structure[k].col] += values[static_cast<Eigen::Index>(k)] * lambda[structure[k].row];
+    return out;
+  };
+  if (!gradient(z, gradient_f.data()) || !jacobian_values(z, values.data())) return false;
+  const Eigen::VectorXd at_z = lagrangian_gradient();
+  hessian.setZero(n, n);
+  Eigen::VectorXd shifted = Eigen::Map<const Eigen::VectorXd>(z, n);
+  for (Eigen::Index j = 0; j < n && !should_stop(); ++j) {
+    const double h = relative_step * std::max(1.0, std::abs(shifted[j]));
+    for (const double signed_h : {h, -h}) {
+      const double zj = shifted[j];
+      shifted[j] = zj + signed_h;
+      const bool inside = shifted[j] <= z_upper_[j] && shifted[j] >= z_lower_[j];
+      const bool evaluated =
+          inside && gradient(shifted.data(), gradient_f.data()) && jacobian_values(shifted.data(), values.data());
+      shifted[j] = zj;
+      if (stop_reason_ == StopReason::evaluation_error) return false;
+      if (evaluated) {
+        hessian.col(j) = (lagrangian_gradient() - at_z) / signed_h;
+        break;
+      }
+    }
+  }
+  hessian = 0.5 * (hessian + hessian.transpose()).eval();
+  return true;
 }
 
 bool SolveSession::max_violation(const double* z, double& violation) {

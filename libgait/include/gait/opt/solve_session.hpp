@@ -46,6 +46,13 @@ class SolveSession {
   bool gradient(const double* z, double* gradient);          // size n
   bool constraints(const double* z, double* g);              // size m, scaled
   bool jacobian_values(const double* z, double* values);     // size nnz, scaled
+  /// The Hessian of the Lagrangian σ f(z) + λᵀ g_s(z) (n × n, symmetric) by forward differences
+  /// of the exact gradient and Jacobian: one gradient and Jacobian per variable, step
+  /// `relative_step` · max(1, |z_j|), backwards where the forward point leaves the bounds, a zero
+  /// column where neither side evaluates. Once a stop is requested the remaining columns are left
+  /// zero (the solver stops at its next iteration). False when an evaluation failed for good.
+  bool lagrangian_hessian(const double* z, double objective_factor, const double* multipliers, double relative_step,
+                          Eigen::MatrixXd& hessian);
   /// Largest scaled violation at z (evaluates g through the cache); false as above.
   bool max_violation(const double* z, double& violation);
 
