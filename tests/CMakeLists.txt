@@ -13,7 +13,7 @@ target_compile_definitions(gait_test_support PUBLIC
 # `unit`. The sanitizer configuration runs the unit label only, because the integration tests
 # take tens of seconds each in Release and would take the better part of an hour under ASan.
 set(GAIT_INTEGRATION_TESTS test_analysis_mabel test_analysis_rabbit test_hzd_mabel test_hzd_rabbit
-    test_gaitopt_nlp test_gaitopt_rabbit_design)
+    test_gaitopt_nlp test_gaitopt_rabbit_design test_gaitopt_mabel_optimum)
 file(GLOB GAIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(test_source ${GAIT_TESTS})
   get_filename_component(test_name ${test_source} NAME_WE)
