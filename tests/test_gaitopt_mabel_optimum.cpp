@@ -1,4 +1,4 @@
-// MABEL running at its optimum (data/gaits/mabel_running_1.34.h5, how it was found:
+// MABEL running at a local optimum (data/gaits/mabel_running_1.34.h5, how it was found:
 // data/gaits/README.md): the gait passes issue #5's acceptance checks by simulation, and NLopt's
 // SLSQP started there neither finds a feasible gait 1 % cheaper nor ends more than 1 % away (the
 // Ipopt/SLSQP/fpsqp agreement at MABEL's optimum; the solves that found it take tens of minutes
