@@ -270,14 +270,17 @@ void check_supported(const std::string& name, const opt::OptionValue& value) {
 
 HessianMode hessian_mode(const opt::SolverOptions& options) {
   HessianMode mode;
+  bool step_given = false;
   for (const auto& [name, value] : options.solver_specific) {
     if (name == "hessian_approximation") mode.differenced = std::get<std::string>(value) == "exact";
-    if (name == kHessianStep) mode.relative_step = std::get<double>(value);
+    if (name == kHessianStep) {
+      mode.relative_step = std::get<double>(value);
+      step_given = true;
+    }
   }
-  for (const auto& [name, value] : options.solver_specific)
-    if (name == kHessianStep && !mode.differenced)
-      throw ConfigError(std::string("Ipopt adapter option ") + kHessianStep +
-                        " applies to hessian_approximation = 'exact' only");
+  if (step_given && !mode.differenced)
+    throw ConfigError(std::string("Ipopt adapter option ") + kHessianStep +
+                      " applies to hessian_approximation = 'exact' only");
   return mode;
 }
 
