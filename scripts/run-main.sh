@@ -12,7 +12,7 @@ out=${1:-"$here/out"}
 problem=${GAIT_PROBLEM:-"$here/problems/mabel_running.toml"}
 jobs=${GAIT_JOBS:-2}
 # The optimiser writes its best point when this wall-time limit (s) is hit.
-max_time=${GAIT_OPTIMIZE_MAX_TIME:-1800}
+max_time=${GAIT_OPTIMIZE_MAX_TIME:-6000}
 
 bash "$here/scripts/install-deps.sh" || exit $?
 cmake -S "$here" -B "$here/build" -DCMAKE_BUILD_TYPE=Release > /dev/null || exit 70

@@ -1,8 +1,10 @@
-// MABEL running at a local optimum (data/gaits/mabel_running_1.34.h5, how it was found:
-// data/gaits/README.md): the gait passes issue #5's acceptance checks by simulation, and NLopt's
-// SLSQP started there neither finds a feasible gait 1 % cheaper nor ends more than 1 % away (the
-// Ipopt/SLSQP/fpsqp agreement at MABEL's optimum; the solves that found it take tens of minutes
-// and are recorded in docs/optimisation.md, "Status (session 9)").
+// MABEL running at its two shipped optima (how they were found: data/gaits/README.md; the solves
+// take tens of minutes and are recorded in docs/optimisation.md, "Status" of sessions 9 and 10):
+// - mabel_running_1.34.h5, a local optimum reached from an earlier gait (cost 13.92), and
+// - mabel_running_1.34_cold_start.h5, where the shipped cold start converges (cost 10.37).
+// Each passes issue #5's acceptance checks by simulation; NLopt's SLSQP started there neither finds
+// a feasible gait 1 % cheaper nor ends more than 1 % away, and fpsqp finds nothing worth 0.3 %
+// (the solvers' agreement at an optimum).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -23,12 +25,12 @@ struct AtTheOptimum {
   gaitopt::GaitPoint gait;
 };
 
-AtTheOptimum load() {
+AtTheOptimum load(const std::string& gait_file) {
   AtTheOptimum a{gaitopt::load_optimisation_problem(
                      test::shipped_problem_copy("mabel_running.toml", "gaitopt_mabel_optimum")),
                  {}};
   a.problem.description.simulation.threads = 0;  // one per core: the three phases side by side
-  a.gait = gaitopt::gait_from_table(io::read_gait_table(test::source_path("data/gaits/mabel_running_1.34.h5")),
+  a.gait = gaitopt::gait_from_table(io::read_gait_table(test::source_path(gait_file)),
                                     *a.problem.closed_loop);
   return a;
 }
@@ -43,8 +45,10 @@ gaitopt::OptimiseResult solve(const AtTheOptimum& a, const std::string& solver, 
   return gaitopt::optimise(nlp, *s, options, gaitopt::default_criteria(a.problem.description));
 }
 
-TEST(MabelRunningOptimum, PassesEveryAcceptanceCheck) {
-  const AtTheOptimum a = load();
+class MabelRunningOptimum : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(MabelRunningOptimum, PassesEveryAcceptanceCheck) {
+  const AtTheOptimum a = load(GetParam());
   // No iteration: the start judged as it is (periodic refinement and simulation of one step).
   const gaitopt::OptimiseResult r = solve(a, "lm", 0);
   ASSERT_TRUE(r.acceptance.metrics.simulated) << r.acceptance.metrics.failure;
@@ -57,8 +61,8 @@ TEST(MabelRunningOptimum, PassesEveryAcceptanceCheck) {
   EXPECT_GT(m.min_toe_clearance, 0.0);
 }
 
-TEST(MabelRunningOptimum, SlsqpStartedThereStaysWithinOnePercent) {
-  const AtTheOptimum a = load();
+TEST_P(MabelRunningOptimum, SlsqpStartedThereStaysWithinOnePercent) {
+  const AtTheOptimum a = load(GetParam());
   const gaitopt::OptimiseResult start = solve(a, "lm", 0);
   const gaitopt::OptimiseResult s = solve(a, "nlopt-slsqp", 100);
   ASSERT_FALSE(s.solve.final_point.empty());
@@ -67,7 +71,8 @@ TEST(MabelRunningOptimum, SlsqpStartedThereStaysWithinOnePercent) {
   }
   EXPECT_NEAR(s.best_cost, start.best_cost, 0.01 * start.best_cost);
   // Where SLSQP's own optimality test stopped it: the same cost within 1 %, nearly feasible
-  // (measured: 0.01 % below, violation 1e-5 after 17 evaluations).
+  // (measured from the 13.92 gait: 0.01 % below, violation 1e-5 after 17 evaluations; from the
+  // 10.37 gait: 0.1 % below, violation 3.1e-6 after 14).
   EXPECT_GE(s.solve.iterations, 2) << "SLSQP did not move";
   const double reference = start.solve.final_point.objective();
   EXPECT_NEAR(s.solve.final_point.objective(), reference, 0.01 * std::abs(reference));
@@ -76,13 +81,27 @@ TEST(MabelRunningOptimum, SlsqpStartedThereStaysWithinOnePercent) {
 
 // Far from an optimum, fpsqp's first iterations lower MABEL's cost by about 0.1 % each (from the
 // 14.34 gait of session 7: 0.77 % in 8 iterations); at the optimum they find nothing worth 0.3 %.
-TEST(MabelRunningOptimum, FpsqpStartedThereFindsNoLowerCost) {
-  const AtTheOptimum a = load();
+TEST_P(MabelRunningOptimum, FpsqpStartedThereFindsNoLowerCost) {
+  const AtTheOptimum a = load(GetParam());
   const gaitopt::OptimiseResult start = solve(a, "lm", 0);
   const gaitopt::OptimiseResult f = solve(a, "fpsqp", 8);
   ASSERT_FALSE(f.solve.best_point.empty()) << f.solve.solver_status;
   EXPECT_GT(f.best_cost, 0.997 * start.best_cost) << "fpsqp lowered the cost by more than 0.3 %";
   EXPECT_LE(f.best_cost, start.best_cost * (1 + 1e-6));
+}
+
+INSTANTIATE_TEST_SUITE_P(ShippedGaits, MabelRunningOptimum,
+                         ::testing::Values("data/gaits/mabel_running_1.34.h5",
+                                           "data/gaits/mabel_running_1.34_cold_start.h5"),
+                         [](const ::testing::TestParamInfo<std::string>& info) {
+                           return info.index == 0 ? std::string("LocalOptimum") : std::string("ColdStartOptimum");
+                         });
+
+// The cold start's path leads to a cheaper basin than the earlier gait's.
+TEST(MabelRunningColdStart, ReachesACheaperOptimumThanTheWarmStartedOne) {
+  const double local = solve(load("data/gaits/mabel_running_1.34.h5"), "lm", 0).best_cost;
+  const double cold = solve(load("data/gaits/mabel_running_1.34_cold_start.h5"), "lm", 0).best_cost;
+  EXPECT_LT(cold, 0.8 * local);
 }
 
 }  // namespace
