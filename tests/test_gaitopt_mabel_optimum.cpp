@@ -25,6 +25,9 @@ struct AtTheOptimum {
   gaitopt::GaitPoint gait;
 };
 
+constexpr const char* kLocalOptimum = "data/gaits/mabel_running_1.34.h5";
+constexpr const char* kColdStartOptimum = "data/gaits/mabel_running_1.34_cold_start.h5";
+
 AtTheOptimum load(const std::string& gait_file) {
   AtTheOptimum a{gaitopt::load_optimisation_problem(
                      test::shipped_problem_copy("mabel_running.toml", "gaitopt_mabel_optimum")),
@@ -91,16 +94,16 @@ TEST_P(MabelRunningOptimum, FpsqpStartedThereFindsNoLowerCost) {
 }
 
 INSTANTIATE_TEST_SUITE_P(ShippedGaits, MabelRunningOptimum,
-                         ::testing::Values("data/gaits/mabel_running_1.34.h5",
-                                           "data/gaits/mabel_running_1.34_cold_start.h5"),
+                         ::testing::Values(kLocalOptimum, kColdStartOptimum),
                          [](const ::testing::TestParamInfo<std::string>& info) {
-                           return info.index == 0 ? std::string("LocalOptimum") : std::string("ColdStartOptimum");
+                           return info.param == kColdStartOptimum ? std::string("ColdStartOptimum")
+                                                                  : std::string("LocalOptimum");
                          });
 
 // The cold start's path leads to a cheaper basin than the earlier gait's.
 TEST(MabelRunningColdStart, ReachesACheaperOptimumThanTheWarmStartedOne) {
-  const double local = solve(load("data/gaits/mabel_running_1.34.h5"), "lm", 0).best_cost;
-  const double cold = solve(load("data/gaits/mabel_running_1.34_cold_start.h5"), "lm", 0).best_cost;
+  const double local = solve(load(kLocalOptimum), "lm", 0).best_cost;
+  const double cold = solve(load(kColdStartOptimum), "lm", 0).best_cost;
   EXPECT_LT(cold, 0.8 * local);
 }
 
