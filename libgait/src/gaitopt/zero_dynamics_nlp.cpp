@@ -1,0 +1,947 @@
+#include "gait/gaitopt/zero_dynamics_nlp.hpp"
+
+#include <cmath>
+#include <limits>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "gait/control/bezier.hpp"
+#include "gait/errors.hpp"
+#include "gait/hzd/autodiff.hpp"
+#include "gait/numerics/chebyshev.hpp"
+
+namespace gait::gaitopt {
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Derivatives of a node in its own few inputs (θ, h_d, h_d'/span, h_d''/span²): stack vectors.
+using LocalScalar = hzd::ADPlantScalar;
+// Derivatives in the decision variables.
+using GlobalScalar = hzd::ADScalar;
+
+template <class S>
+using Vector = Eigen::Matrix<S, Eigen::Dynamic, 1>;
+template <class S>
+using Matrix = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;
+
+double value_of(double x) { return x; }
+template <class S>
+double value_of(const S& x) {
+  return x.value();
+}
+
+// Products written out so that every intermediate of an AD scalar is materialised (constants with
+// empty derivative vectors then combine with full ones; see gait/control/bezier.hpp).
+template <class S>
+Matrix<S> product(const Matrix<S>& A, const Matrix<S>& B) {
+  Matrix<S> C(A.rows(), B.cols());
+  for (Eigen::Index i = 0; i < A.rows(); ++i)
+    for (Eigen::Index j = 0; j < B.cols(); ++j) {
+      S sum = S(A(i, 0) * B(0, j));
+      for (Eigen::Index k = 1; k < A.cols(); ++k) {
+        const S term = S(A(i, k) * B(k, j));
+        sum = S(sum + term);
+      }
+      C(i, j) = sum;
+    }
+  return C;
+}
+template <class S>
+Vector<S> product(const Matrix<S>& A, const Vector<S>& b) {
+  const Matrix<S> B = b;
+  return product(A, B).col(0);
+}
+template <class S>
+S dot(const Eigen::VectorXd& c, const Vector<S>& v) {
+  S sum = S(c[0] * v[0]);
+  for (Eigen::Index k = 1; k < c.size(); ++k)
+    if (c[k] != 0.0) {
+      const S term = S(c[k] * v[k]);
+      sum = S(sum + term);
+    }
+  return sum;
+}
+
+// A x = b for a small square A by Gaussian elimination with partial pivoting on the values.
+template <class S>
+Vector<S> solve_small(Matrix<S> A, Vector<S> b) {
+  const Eigen::Index n = A.rows();
+  for (Eigen::Index k = 0; k < n; ++k) {
+    Eigen::Index pivot = k;
+    for (Eigen::Index i = k + 1; i < n; ++i)
+      if (std::abs(value_of(A(i, k))) > std::abs(value_of(A(pivot, k)))) pivot = i;
+    if (value_of(A(pivot, k)) == 0.0) throw DataError("the decoupling matrix J_y A is singular");
+    A.row(k).swap(A.row(pivot));
+    std::swap(b[k], b[pivot]);
+    for (Eigen::Index i = k + 1; i < n; ++i) {
+      const S factor = S(A(i, k) / A(k, k));
+      for (Eigen::Index j = k; j < n; ++j) {
+        const S term = S(factor * A(k, j));
+        A(i, j) = S(A(i, j) - term);
+      }
+      const S term = S(factor * b[k]);
+      b[i] = S(b[i] - term);
+    }
+  }
+  Vector<S> x(n);
+  for (Eigen::Index k = n - 1; k >= 0; --k) {
+    S sum = b[k];
+    for (Eigen::Index j = k + 1; j < n; ++j) {
+      const S term = S(A(k, j) * x[j]);
+      sum = S(sum - term);
+    }
+    x[k] = S(sum / A(k, k));
+  }
+  return x;
+}
+
+// What the dynamics give at one node: θ̈ = κ₁ θ̇² + κ₂, u = u₀ + θ̇² u₂, λ = λ₀ + θ̇² λ₂.
+template <class S>
+struct NodeDynamics {
+  S kappa1, kappa2;
+  Vector<S> u0, u2, lambda0, lambda2;
+};
+
+// One node of the step in scalar S: the configuration, the velocity per unit phase rate, the
+// dynamics, and the point and limit quantities the constraints read.
+template <class S>
+struct Node {
+  Vector<S> q, dq;  // dq: q̇ at θ̇ = 1
+  NodeDynamics<S> dynamics;
+};
+
+}  // namespace
+
+struct ZeroDynamicsNlp::Impl {
+  std::shared_ptr<const hzd::ClosedLoop> cl;
+  std::unique_ptr<GaitNlp> nlp;
+  OptimisationDescription description;
+  double speed = 0.0;
+  int intervals = 24;
+  int domain = 0, hybrid = 0, guard = 0;
+  int n = 0, p = 0, m = 0, M = 0, num_alpha = 0, num_variables = 0, num_local = 0;
+  hzd::VirtualConstraintStructure structure;
+  int alpha_offset = 0, theta_offset = 0;  // in the closed loop's parameter vector
+  Eigen::VectorXd base_p;
+  double s_end = 0.98;
+  Eigen::VectorXd nodes;           // s_j
+  Eigen::MatrixXd integration;     // Q
+  Eigen::MatrixXd basis, basis1, basis2;  // (M + 1) × nodes: Bernstein basis and its s-derivatives
+  // Constraints of the domain, in the order of λ.
+  std::vector<hzd::PlantConstraint> constraints;
+  std::vector<int> constraint_points;
+  int normal_row = -1, tangential_row = -1;  // into λ
+  int guard_point = -1, guard_axis = 1, guard_direction = -1;
+  double guard_threshold = 0.0;
+  int clearance_point = -1;
+  double clearance_height = 0.0;
+  std::vector<int> limited_inputs;     // positions in the domain's inputs
+  Eigen::VectorXd input_limit, inverse_limit2;  // per domain input
+  Scales scales;
+
+  struct Group {
+    std::string name;
+    int offset = 0, size = 0;
+  };
+  std::vector<Group> groups;
+  Eigen::VectorXd row_lower, row_upper, row_scaling;
+  int num_rows = 0;
+
+  struct Cache {
+    Eigen::VectorXd w;
+    bool has_values = false, has_jacobians = false, ok = false;
+    std::string failure;
+    Eigen::VectorXd rows;
+    double cost = kNaN;
+    Eigen::MatrixXd rows_jacobian;
+    Eigen::RowVectorXd cost_gradient;
+  };
+  mutable Cache cache;
+
+  opt::Problem problem;
+
+  Eigen::VectorXd parameters_of(const Eigen::VectorXd& w) const {
+    Eigen::VectorXd params = base_p;
+    params.segment(alpha_offset, num_alpha) = w.head(num_alpha);
+    params.segment(theta_offset, 2) = w.segment(num_alpha, 2);
+    return params;
+  }
+
+  // q and q̇ (per unit θ̇) on the surface at node j, by the closed loop's own Newton solve.
+  void configuration(const Eigen::VectorXd& params, double theta, Eigen::VectorXd& guess, Eigen::VectorXd& q,
+                     Eigen::VectorXd& dq) const {
+    const Eigen::VectorXd x = cl->state_on_zero_dynamics(domain, params, theta, 1.0, {}, {}, guess);
+    q = x.head(n);
+    dq = x.segment(n, n);
+    guess = q;
+  }
+
+  // K = [H; cᵀ; constraint rows]: the Jacobian of the surface equations in q.
+  Eigen::MatrixXd surface_jacobian(const Eigen::VectorXd& q) const {
+    Eigen::MatrixXd K = Eigen::MatrixXd::Zero(n, n);
+    K.topRows(p) = structure.output_matrix;
+    K.row(p) = structure.phase_gradient.transpose();
+    for (size_t r = 0; r < constraints.size(); ++r) {
+      const auto& c = constraints[r];
+      const Eigen::Index row = p + 1 + static_cast<Eigen::Index>(r);
+      if (c.kind == hzd::PlantConstraint::Kind::point)
+        K.row(row) = cl->plant().point_jacobian(constraint_points[r], q).row(c.axis);
+      else
+        K(row, c.coordinate) = 1.0;
+    }
+    return K;
+  }
+
+  template <class T>
+  NodeDynamics<T> dynamics_at(const Vector<T>& q, const Vector<T>& dq, const Vector<T>& h1,
+                              const Vector<T>& h2) const {
+    const auto& plant = cl->plant();
+    hzd::AffineDynamics<T> at_rest, at_unit_rate;
+    Vector<T> zero(n);
+    for (int k = 0; k < n; ++k) zero[k] = T(dq[k] * 0.0);
+    plant.dynamics(hybrid, q, zero, at_rest);
+    plant.dynamics(hybrid, q, dq, at_unit_rate);
+    // ÿ = J_y q̈ + v with J_y = H − h_d' cᵀ/span and v = −h_d'' ṡ² (= −h2 at θ̇ = 1).
+    Matrix<T> Jy(p, n);
+    for (int i = 0; i < p; ++i)
+      for (int k = 0; k < n; ++k) {
+        const T slope = T(h1[i] * structure.phase_gradient[k]);
+        Jy(i, k) = T(structure.output_matrix(i, k) - slope);
+      }
+    NodeDynamics<T> out;
+    const Vector<T> drift_rest = product(Jy, at_rest.ddq_drift);
+    const Vector<T> drift_unit = product(Jy, at_unit_rate.ddq_drift);
+    Vector<T> rhs_rest(p), rhs_unit(p);
+    for (int i = 0; i < p; ++i) {
+      rhs_rest[i] = T(-drift_rest[i]);
+      rhs_unit[i] = T(h2[i] - drift_unit[i]);
+    }
+    const Vector<T> u_rest = solve_small(product(Jy, at_rest.ddq_input), rhs_rest);
+    const Vector<T> u_unit = solve_small(product(Jy, at_unit_rate.ddq_input), rhs_unit);
+    const Vector<T> input_rest = product(at_rest.ddq_input, u_rest);
+    const Vector<T> input_unit = product(at_unit_rate.ddq_input, u_unit);
+    Vector<T> ddq_rest(n), ddq_unit(n);
+    for (int k = 0; k < n; ++k) {
+      ddq_rest[k] = T(at_rest.ddq_drift[k] + input_rest[k]);
+      ddq_unit[k] = T(at_unit_rate.ddq_drift[k] + input_unit[k]);
+    }
+    out.kappa2 = dot(structure.phase_gradient, ddq_rest);
+    const T kappa_unit = dot(structure.phase_gradient, ddq_unit);
+    out.kappa1 = T(kappa_unit - out.kappa2);
+    out.u0 = u_rest;
+    out.u2.resize(m);
+    for (int i = 0; i < m; ++i) out.u2[i] = T(u_unit[i] - u_rest[i]);
+    const Vector<T> force_rest = product(at_rest.lambda_input, u_rest);
+    const Vector<T> force_unit = product(at_unit_rate.lambda_input, u_unit);
+    const Eigen::Index nc = at_rest.lambda_drift.size();
+    out.lambda0.resize(nc);
+    out.lambda2.resize(nc);
+    for (Eigen::Index r = 0; r < nc; ++r) {
+      out.lambda0[r] = T(at_rest.lambda_drift[r] + force_rest[r]);
+      const T unit = T(at_unit_rate.lambda_drift[r] + force_unit[r]);
+      out.lambda2[r] = T(unit - out.lambda0[r]);
+    }
+    return out;
+  }
+
+  // h_d, h_d'/span, h_d''/span² at node j.
+  void node_curve(const Eigen::VectorXd& w, int j, Eigen::VectorXd& h, Eigen::VectorXd& h1, Eigen::VectorXd& h2) const {
+    const Eigen::Map<const Eigen::MatrixXd> alpha(w.data(), p, M + 1);
+    const double span = w[num_alpha + 1] - w[num_alpha];
+    h = alpha * basis.col(j);
+    h1 = alpha * basis1.col(j) / span;
+    h2 = alpha * basis2.col(j) / (span * span);
+  }
+
+  Node<double> node_values(const Eigen::VectorXd& w, const Eigen::VectorXd& params, int j,
+                           Eigen::VectorXd& guess) const {
+    Eigen::VectorXd h, h1, h2;
+    node_curve(w, j, h, h1, h2);
+    const double theta_plus = w[num_alpha], span = w[num_alpha + 1] - theta_plus;
+    Node<double> node;
+    Eigen::VectorXd q, dq;
+    configuration(params, theta_plus + nodes[j] * span, guess, q, dq);
+    node.q = q;
+    node.dq = dq;
+    node.dynamics = dynamics_at<double>(q, dq, h1, h2);
+    return node;
+  }
+
+  // The node with derivatives in the decision variables: automatic differentiation in the node's
+  // own inputs, then the chain rule through ∂(inputs)/∂w.
+  Node<GlobalScalar> node_derivatives(const Eigen::VectorXd& w, const Eigen::VectorXd& params, int j,
+                                      Eigen::VectorXd& guess) const {
+    Eigen::VectorXd h, h1, h2;
+    node_curve(w, j, h, h1, h2);
+    const double theta_plus = w[num_alpha], span = w[num_alpha + 1] - theta_plus;
+    Eigen::VectorXd q, dq;
+    configuration(params, theta_plus + nodes[j] * span, guess, q, dq);
+    const int L = num_local;
+    const int G = num_variables;
+
+    // Local inputs: θ (0), h (1..p), h1 (1+p..2p), h2 (1+2p..3p). Their derivatives in w:
+    Eigen::MatrixXd local_to_global = Eigen::MatrixXd::Zero(L, G);
+    local_to_global(0, num_alpha) = 1.0 - nodes[j];
+    local_to_global(0, num_alpha + 1) = nodes[j];
+    for (int i = 0; i < p; ++i) {
+      for (int k = 0; k <= M; ++k) {
+        const int column = i + p * k;
+        local_to_global(1 + i, column) = basis(k, j);
+        local_to_global(1 + p + i, column) = basis1(k, j) / span;
+        local_to_global(1 + 2 * p + i, column) = basis2(k, j) / (span * span);
+      }
+      // ∂(1/span)/∂θ⁺ = 1/span², ∂(1/span)/∂θ⁻ = −1/span².
+      local_to_global(1 + p + i, num_alpha) = h1[i] / span;
+      local_to_global(1 + p + i, num_alpha + 1) = -h1[i] / span;
+      local_to_global(1 + 2 * p + i, num_alpha) = 2.0 * h2[i] / span;
+      local_to_global(1 + 2 * p + i, num_alpha + 1) = -2.0 * h2[i] / span;
+    }
+
+    // q(inputs): K dq = [dh; dθ; 0]. q̇(inputs): K q̇ = [h1; 1; 0], so K dq̇ = [dh1; 0; −∂(J q̇)/∂q dq].
+    const Eigen::PartialPivLU<Eigen::MatrixXd> K(surface_jacobian(q));
+    Eigen::MatrixXd rhs = Eigen::MatrixXd::Zero(n, L);
+    for (int i = 0; i < p; ++i) rhs(i, 1 + i) = 1.0;
+    rhs(p, 0) = 1.0;
+    const Eigen::MatrixXd q_local = K.solve(rhs);
+    rhs.setZero();
+    for (int i = 0; i < p; ++i) rhs(i, 1 + p + i) = 1.0;
+    {
+      Vector<GlobalScalar> q_ad(n), dq_ad(n);
+      for (int k = 0; k < n; ++k) {
+        q_ad[k] = GlobalScalar(q[k], q_local.row(k).transpose());
+        dq_ad[k] = GlobalScalar(dq[k], Eigen::VectorXd::Zero(L));
+      }
+      for (size_t r = 0; r < constraints.size(); ++r) {
+        if (constraints[r].kind != hzd::PlantConstraint::Kind::point) continue;
+        const auto v = cl->plant().point_velocity(constraint_points[r], q_ad, dq_ad);
+        const Eigen::VectorXd d = hzd::ad_gradient(v[constraints[r].axis], L);
+        rhs.row(p + 1 + static_cast<Eigen::Index>(r)) = -d.transpose();
+      }
+    }
+    const Eigen::MatrixXd dq_local = K.solve(rhs);
+
+    Vector<LocalScalar> q_l(n), dq_l(n), h1_l(p), h2_l(p);
+    for (int k = 0; k < n; ++k) {
+      q_l[k] = LocalScalar(q[k], q_local.row(k).transpose());
+      dq_l[k] = LocalScalar(dq[k], dq_local.row(k).transpose());
+    }
+    for (int i = 0; i < p; ++i) {
+      h1_l[i] = LocalScalar(h1[i], L, 1 + p + i);
+      h2_l[i] = LocalScalar(h2[i], L, 1 + 2 * p + i);
+    }
+    const NodeDynamics<LocalScalar> local = dynamics_at<LocalScalar>(q_l, dq_l, h1_l, h2_l);
+
+    const Eigen::MatrixXd global_from_local = local_to_global.transpose();
+    auto lift = [&](const LocalScalar& x) {
+      Eigen::VectorXd d = Eigen::VectorXd::Zero(L);
+      if (x.derivatives().size() != 0) d = x.derivatives();
+      return GlobalScalar(x.value(), global_from_local * d);
+    };
+    auto lift_vector = [&](const Vector<LocalScalar>& x) {
+      Vector<GlobalScalar> out(x.size());
+      for (Eigen::Index i = 0; i < x.size(); ++i) out[i] = lift(x[i]);
+      return out;
+    };
+    Node<GlobalScalar> node;
+    node.q = lift_vector(q_l);
+    node.dq = lift_vector(dq_l);
+    node.dynamics.kappa1 = lift(local.kappa1);
+    node.dynamics.kappa2 = lift(local.kappa2);
+    node.dynamics.u0 = lift_vector(local.u0);
+    node.dynamics.u2 = lift_vector(local.u2);
+    node.dynamics.lambda0 = lift_vector(local.lambda0);
+    node.dynamics.lambda2 = lift_vector(local.lambda2);
+    return node;
+  }
+
+  // The post-impact closed-loop state of x⁻ (re-origin included), with derivatives for GlobalScalar.
+  Vector<double> reset_of(const Vector<double>& x_minus, const Eigen::VectorXd& params) const {
+    Eigen::VectorXd x_plus;
+    cl->reset(domain, guard, x_minus, params, x_plus);
+    return x_plus;
+  }
+  Vector<GlobalScalar> reset_of(const Vector<GlobalScalar>& x_minus, const Eigen::VectorXd& params) const {
+    const Eigen::Index N = x_minus.size();
+    Eigen::VectorXd value(N);
+    Eigen::MatrixXd d_minus(N, num_variables);
+    for (Eigen::Index i = 0; i < N; ++i) {
+      value[i] = x_minus[i].value();
+      d_minus.row(i) = hzd::ad_gradient(x_minus[i], num_variables).transpose();
+    }
+    Eigen::VectorXd x_plus;
+    cl->reset(domain, guard, value, params, x_plus);
+    Eigen::MatrixXd dx, dp;
+    cl->reset_jacobians(domain, guard, value, params, dx, dp);
+    Eigen::MatrixXd d_plus = dx * d_minus;
+    // The parameters in w: α and θ± (the reset's correction memory may read them).
+    d_plus.leftCols(num_alpha) += dp.middleCols(alpha_offset, num_alpha);
+    d_plus.middleCols(num_alpha, 2) += dp.middleCols(theta_offset, 2);
+    Vector<GlobalScalar> out(x_plus.size());
+    for (Eigen::Index i = 0; i < x_plus.size(); ++i) out[i] = GlobalScalar(x_plus[i], d_plus.row(i).transpose());
+    return out;
+  }
+
+  template <class S>
+  S constant(double value) const {
+    if constexpr (std::is_same_v<S, double>)
+      return value;
+    else
+      return S(value, Eigen::VectorXd::Zero(num_variables));
+  }
+
+  // The whole step in scalar S (double: values; GlobalScalar: values and derivatives in w).
+  template <class S>
+  void compute(const Eigen::VectorXd& w, Vector<S>& rows, S& cost, ZeroDynamicsStep* report) const {
+    using std::exp;
+    using std::sqrt;
+    const Eigen::VectorXd params = parameters_of(w);
+    const int J = intervals + 1;
+    std::vector<Node<S>> node(static_cast<size_t>(J));
+    // The first node starts from the initial gait's configuration; each next from the last.
+    Eigen::VectorXd guess = base_q_guess;
+    for (int j = 0; j < J; ++j) {
+      if constexpr (std::is_same_v<S, double>)
+        node[static_cast<size_t>(j)] = node_values(w, params, j, guess);
+      else
+        node[static_cast<size_t>(j)] = node_derivatives(w, params, j, guess);
+    }
+    Vector<S> wv(num_variables);
+    for (int k = 0; k < num_variables; ++k) {
+      if constexpr (std::is_same_v<S, double>)
+        wv[k] = w[k];
+      else
+        wv[k] = S(w[k], num_variables, k);
+    }
+    const S theta_plus = wv[num_alpha], theta_minus = wv[num_alpha + 1], zeta_plus = wv[num_alpha + 2];
+    const S span = S(theta_minus - theta_plus);
+    const double direction = value_of(span) < 0.0 ? -1.0 : 1.0;
+
+    // ζ(s) = e^{Ψ} (ζ⁺ + ∫ span κ₂ e^{−Ψ} ds), Ψ = ∫ 2 span κ₁ ds.
+    auto integrate = [&](const Vector<S>& f) {
+      Vector<S> out(J);
+      for (int j = 0; j < J; ++j) {
+        S sum = constant<S>(0.0);
+        for (int l = 0; l < J; ++l)
+          if (integration(j, l) != 0.0) {
+            const S term = S(integration(j, l) * f[l]);
+            sum = S(sum + term);
+          }
+        out[j] = sum;
+      }
+      return out;
+    };
+    Vector<S> f(J);
+    for (int j = 0; j < J; ++j) f[j] = S(2.0 * S(span * node[static_cast<size_t>(j)].dynamics.kappa1));
+    const Vector<S> psi = integrate(f);
+    for (int j = 0; j < J; ++j) {
+      const S decay = S(exp(S(-psi[j])));
+      f[j] = S(S(span * node[static_cast<size_t>(j)].dynamics.kappa2) * decay);
+    }
+    const Vector<S> accumulated = integrate(f);
+    const double min_rate = cl->description().path.min_phase_rate;
+    // Where ζ ≤ 0 the step would stop and reverse: the phase-rate rows say so, and the time and cost
+    // integrands use a floor so that they stay finite at such iterates.
+    const double zeta_floor = std::max(1e-8, 0.125 * std::pow(min_rate * value_of(span), 2));
+    Vector<S> zeta(J), rate(J), dtds(J);
+    for (int j = 0; j < J; ++j) {
+      zeta[j] = S(exp(psi[j]) * S(zeta_plus + accumulated[j]));
+      const S floored = value_of(zeta[j]) > zeta_floor ? zeta[j] : constant<S>(zeta_floor);
+      rate[j] = S(direction * sqrt(S(2.0 * floored)));
+      dtds[j] = S(span / rate[j]);
+    }
+    const Eigen::RowVectorXd weights = integration.row(J - 1);
+    S step_time = constant<S>(0.0), effort = constant<S>(0.0), weighted_effort = constant<S>(0.0);
+    std::vector<Vector<S>> u(static_cast<size_t>(J)), lambda(static_cast<size_t>(J));
+    for (int j = 0; j < J; ++j) {
+      const auto& d = node[static_cast<size_t>(j)].dynamics;
+      const S rate2 = S(2.0 * zeta[j]);
+      u[static_cast<size_t>(j)].resize(m);
+      S u2sum = constant<S>(0.0), weighted = constant<S>(0.0);
+      for (int i = 0; i < m; ++i) {
+        const S ui = S(d.u0[i] + S(rate2 * d.u2[i]));
+        u[static_cast<size_t>(j)][i] = ui;
+        const S ui2 = S(ui * ui);
+        u2sum = S(u2sum + ui2);
+        weighted = S(weighted + S(inverse_limit2[i] * ui2));
+      }
+      lambda[static_cast<size_t>(j)].resize(d.lambda0.size());
+      for (Eigen::Index r = 0; r < d.lambda0.size(); ++r)
+        lambda[static_cast<size_t>(j)][r] = S(d.lambda0[r] + S(rate2 * d.lambda2[r]));
+      step_time = S(step_time + S(weights[j] * dtds[j]));
+      effort = S(effort + S(weights[j] * S(u2sum * dtds[j])));
+      weighted_effort = S(weighted_effort + S(weights[j] * S(weighted * dtds[j])));
+    }
+
+    // The impact at s_e: x⁻ = (q, θ̇ q'(θ)) → x⁺ (relabelled and re-origined).
+    const auto& last = node[static_cast<size_t>(J - 1)];
+    const auto& layout = cl->state_layout();
+    Vector<S> x_minus(cl->state_dim());
+    for (int i = 0; i < cl->state_dim(); ++i) x_minus[i] = constant<S>(0.0);
+    for (int k = 0; k < n; ++k) {
+      x_minus[k] = last.q[k];
+      x_minus[n + k] = S(rate[J - 1] * last.dq[k]);
+    }
+    const Vector<S> x_plus = reset_of(x_minus, params);
+    const Vector<S> q_plus = x_plus.head(n), dq_plus = x_plus.segment(n, n);
+    const S rate_plus = dot(structure.phase_gradient, dq_plus);
+    const S step_length = x_plus[layout.memory_step_length];
+
+    S distance = step_length;
+    if (description.constraints.speed) distance = S(speed * step_time);  // as GaitNlp: finite where ℓ → 0
+    switch (description.cost.kind) {
+      case CostKind::energy_per_distance: cost = S(effort / distance); break;
+      case CostKind::torque_squared: cost = weighted_effort; break;
+      case CostKind::cost_of_transport:
+        cost = S((description.cost.loss_coefficient / scales.weight) * S(effort / distance));
+        break;
+    }
+
+    rows.resize(num_rows);
+    auto group = [&](const std::string& name) -> int {
+      for (const auto& g : groups)
+        if (g.name == name) return g.offset;
+      return -1;
+    };
+    const auto& plant = cl->plant();
+    if (const int o = group("invariance"); o >= 0) {
+      const S factor = S(span / S(static_cast<double>(M) * rate_plus));
+      for (int i = 0; i < p; ++i) {
+        S y = constant<S>(structure.output_offset[i]), ydot = constant<S>(0.0);
+        for (int k = 0; k < n; ++k)
+          if (structure.output_matrix(i, k) != 0.0) {
+            y = S(y + S(structure.output_matrix(i, k) * q_plus[k]));
+            ydot = S(ydot + S(structure.output_matrix(i, k) * dq_plus[k]));
+          }
+        rows[o + i] = S(wv[i] - y);
+        rows[o + p + i] = S(S(wv[p + i] - wv[i]) - S(ydot * factor));
+      }
+      const S theta_at_plus = S(dot(structure.phase_gradient, q_plus) + structure.phase_offset);
+      rows[o + 2 * p] = S(theta_plus - theta_at_plus);
+    }
+    if (const int o = group("impact"); o >= 0) {
+      const auto position = plant.point_position(guard_point, last.q);
+      rows[o] = S(position[guard_axis] - guard_threshold);
+      Vector<S> dq_minus = x_minus.segment(n, n);
+      const auto velocity = plant_velocity(guard_point, last.q, dq_minus);
+      rows[o + 1] = S(static_cast<double>(guard_direction) * velocity[guard_axis]);
+    }
+    if (const int o = group("periodicity"); o >= 0) rows[o] = S(zeta_plus - S(0.5 * S(rate_plus * rate_plus)));
+    if (const int o = group("speed"); o >= 0) rows[o] = S(step_length / step_time);
+    if (const int o = group("normal_force"); o >= 0)
+      for (int j = 0; j < J; ++j) rows[o + j] = lambda[static_cast<size_t>(j)][normal_row];
+    if (const int o = group("friction"); o >= 0) {
+      const double mu = cl->description().path.friction_coefficient;
+      for (int j = 0; j < J; ++j) {
+        const S normal = S(mu * lambda[static_cast<size_t>(j)][normal_row]);
+        const S tangential = lambda[static_cast<size_t>(j)][tangential_row];
+        rows[o + 2 * j] = S(tangential - normal);
+        rows[o + 2 * j + 1] = S(S(-tangential) - normal);
+      }
+    }
+    if (const int o = group("clearance"); o >= 0)
+      for (int j = 1; j < J - 1; ++j) {
+        const double s = nodes[j];
+        const double target = 16.0 * clearance_height * s * s * (1.0 - s) * (1.0 - s);
+        const auto position = plant.point_position(clearance_point, node[static_cast<size_t>(j)].q);
+        rows[o + j - 1] = S(position[1] - target);
+      }
+    if (const int o = group("phase_rate"); o >= 0) {
+      const S scaled_span = S(min_rate * span);
+      const S floor = S(0.5 * S(scaled_span * scaled_span));
+      for (int j = 0; j < J; ++j) rows[o + j] = S(zeta[j] - floor);
+    }
+    if (const int o = group("torque_limits"); o >= 0)
+      for (size_t a = 0; a < limited_inputs.size(); ++a)
+        for (int j = 0; j < J; ++j)
+          rows[o + static_cast<int>(a) * J + j] = u[static_cast<size_t>(j)][limited_inputs[a]];
+    if (const int o = group("workspace"); o >= 0) {
+      const auto& limits = plant.description().limits;
+      for (size_t l = 0; l < limits.size(); ++l)
+        for (int j = 0; j < J; ++j) {
+          const S value = S(dot(limits[l].coordinate.coefficients, node[static_cast<size_t>(j)].q) + limits[l].coordinate.offset);
+          rows[o + static_cast<int>(l) * J + j] = value;
+        }
+    }
+    if (const int o = group("contact_start_force"); o >= 0) rows[o] = lambda[0][normal_row];
+
+    if (report) {
+      report->s = nodes;
+      report->theta.resize(J);
+      report->zeta.resize(J);
+      report->kappa1.resize(J);
+      report->kappa2.resize(J);
+      report->q.resize(n, J);
+      report->dq.resize(n, J);
+      report->u.resize(m, J);
+      report->lambda.resize(lambda[0].size(), J);
+      for (int j = 0; j < J; ++j) {
+        const auto& nd = node[static_cast<size_t>(j)];
+        report->theta[j] = value_of(theta_plus) + nodes[j] * value_of(span);
+        report->zeta[j] = value_of(zeta[j]);
+        report->kappa1[j] = value_of(nd.dynamics.kappa1);
+        report->kappa2[j] = value_of(nd.dynamics.kappa2);
+        for (int k = 0; k < n; ++k) {
+          report->q(k, j) = value_of(nd.q[k]);
+          report->dq(k, j) = value_of(rate[j]) * value_of(nd.dq[k]);
+        }
+        for (int i = 0; i < m; ++i) report->u(i, j) = value_of(u[static_cast<size_t>(j)][i]);
+        for (Eigen::Index r = 0; r < lambda[0].size(); ++r) report->lambda(r, j) = value_of(lambda[static_cast<size_t>(j)][r]);
+      }
+      Vector<S> dt(J);
+      for (int j = 0; j < J; ++j) dt[j] = dtds[j];
+      const Vector<S> t = integrate(dt);
+      report->time.resize(J);
+      for (int j = 0; j < J; ++j) report->time[j] = value_of(t[j]);
+      report->step_time = value_of(step_time);
+      report->step_length = value_of(step_length);
+      report->effort = value_of(effort);
+      report->cost = value_of(cost);
+      report->x_plus.resize(x_plus.size());
+      for (Eigen::Index i = 0; i < x_plus.size(); ++i) report->x_plus[i] = value_of(x_plus[i]);
+    }
+  }
+
+  Eigen::Matrix<double, 2, 1> plant_velocity(int point, const Vector<double>& q, const Vector<double>& dq) const {
+    return cl->plant().point_velocity(point, q, dq);
+  }
+  Eigen::Matrix<GlobalScalar, 2, 1> plant_velocity(int point, const Vector<GlobalScalar>& q,
+                                                   const Vector<GlobalScalar>& dq) const {
+    return cl->plant().point_velocity(point, q, dq);
+  }
+
+  Eigen::VectorXd base_q_guess;
+
+  const Cache& evaluate(const Eigen::VectorXd& w, bool jacobians) const {
+    if (cache.has_values && cache.w.size() == w.size() && cache.w == w && (!jacobians || cache.has_jacobians))
+      return cache;
+    Cache& c = cache;
+    c = Cache{};
+    c.w = w;
+    c.has_values = true;
+    c.has_jacobians = jacobians;
+    try {
+      if (jacobians) {
+        Vector<GlobalScalar> rows;
+        GlobalScalar cost;
+        compute(w, rows, cost, nullptr);
+        c.rows.resize(num_rows);
+        c.rows_jacobian.resize(num_rows, num_variables);
+        for (int r = 0; r < num_rows; ++r) {
+          c.rows[r] = rows[r].value();
+          c.rows_jacobian.row(r) = hzd::ad_gradient(rows[r], num_variables).transpose();
+        }
+        c.cost = cost.value();
+        c.cost_gradient = hzd::ad_gradient(cost, num_variables).transpose();
+      } else {
+        Vector<double> rows;
+        double cost = 0.0;
+        compute(w, rows, cost, nullptr);
+        c.rows = rows;
+        c.cost = cost;
+      }
+      c.ok = c.rows.allFinite() && std::isfinite(c.cost) &&
+             (!jacobians || (c.rows_jacobian.allFinite() && c.cost_gradient.allFinite()));
+      if (!c.ok) c.failure = "the step on the zero dynamics is not finite";
+    } catch (const Error& error) {
+      // A node without a configuration on the surface (Newton failed) or a singular decoupling
+      // matrix: no step at this point, which the solvers see as an evaluation failure.
+      c.ok = false;
+      c.failure = error.what();
+    }
+    return c;
+  }
+
+  class Constraint final : public opt::ConstraintSet {
+   public:
+    Constraint(const Impl& impl, std::string name, int offset, int size,
+                           std::vector<std::string> variable_sets)
+        : ConstraintSet(name, impl.row_lower.segment(offset, size), impl.row_upper.segment(offset, size),
+                        impl.row_scaling.segment(offset, size)),
+          impl_(impl),
+          offset_(offset),
+          variable_sets_(std::move(variable_sets)) {}
+    std::vector<std::string> dependencies() const override { return variable_sets_; }
+    void evaluate(const opt::VariableValues& x, Eigen::Ref<Eigen::VectorXd> g) const override {
+      const auto& e = impl_.evaluate(x.all(), false);
+      if (!e.ok) {
+        g.setConstant(kNaN);
+        return;
+      }
+      g = e.rows.segment(offset_, size());
+    }
+    void jacobian_block(const opt::VariableValues& x, const std::string& variable_set,
+                        Eigen::Ref<Eigen::VectorXd> values) const override {
+      const auto& e = impl_.evaluate(x.all(), true);
+      if (!e.ok) {
+        values.setConstant(kNaN);
+        return;
+      }
+      const auto& span = impl_.problem.layout().variable_set(variable_set);
+      opt::dense_block(values, size(), span.size) = e.rows_jacobian.block(offset_, span.offset, size(), span.size);
+    }
+
+   private:
+    const Impl& impl_;
+    int offset_;
+    std::vector<std::string> variable_sets_;
+  };
+
+  class Cost final : public opt::CostTerm {
+   public:
+    Cost(const Impl& impl, std::string name, double weight,
+                     std::vector<std::string> variable_sets)
+        : CostTerm(std::move(name), weight), impl_(impl), variable_sets_(std::move(variable_sets)) {}
+    std::vector<std::string> dependencies() const override { return variable_sets_; }
+    double evaluate(const opt::VariableValues& x) const override {
+      const auto& e = impl_.evaluate(x.all(), false);
+      return e.ok ? e.cost : kNaN;
+    }
+    void gradient_block(const opt::VariableValues& x, const std::string& variable_set,
+                        Eigen::Ref<Eigen::VectorXd> gradient) const override {
+      const auto& e = impl_.evaluate(x.all(), true);
+      if (!e.ok) {
+        gradient.setConstant(kNaN);
+        return;
+      }
+      const auto& span = impl_.problem.layout().variable_set(variable_set);
+      gradient = e.cost_gradient.segment(span.offset, span.size).transpose();
+    }
+
+   private:
+    const Impl& impl_;
+    std::vector<std::string> variable_sets_;
+  };
+};
+
+ZeroDynamicsNlp::ZeroDynamicsNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, OptimisationDescription description,
+                                 double target_speed, const GaitPoint& initial, int intervals)
+    : impl_(std::make_unique<Impl>()) {
+  Impl& I = *impl_;
+  I.cl = closed_loop;
+  I.nlp = std::make_unique<GaitNlp>(closed_loop, description, target_speed, initial);
+  I.description = std::move(description);
+  I.speed = target_speed;
+  if (intervals < 2) throw ConfigError("zero dynamics: at least 2 Chebyshev intervals are needed");
+  I.intervals = intervals;
+  const auto& cl = *I.cl;
+  const auto& plant = cl.plant();
+  const auto& robot = plant.description();
+  const std::string what = "the zero-dynamics formulation";
+
+  const auto& phases = I.nlp->phases();
+  if (phases.size() != 1)
+    throw ConfigError(what + " needs a step of one closed-loop domain; this one has " + std::to_string(phases.size()) +
+                      " phases (use the multiple-shooting formulation)");
+  const Phase& phase = phases.front();
+  I.domain = phase.domain;
+  I.hybrid = phase.hybrid_domain;
+  I.guard = phase.end_guard;
+  const auto& dc = cl.domain_controller(I.domain);
+  if (cl.description().kind != "io_linearization")
+    throw ConfigError(what + " needs the io_linearization controller (it zeroes y on the surface), not '" +
+                      cl.description().kind + "'");
+  if (dc.num_subphases() != 1 || !dc.virtual_compliance.empty())
+    throw ConfigError(what + ": domain '" + dc.domain + "' has subphases or virtual-compliance inputs");
+  if (!robot.springs.empty() || !robot.friction.empty())
+    throw ConfigError(what + ": the robot has springs or joint friction, so the inputs are not quadratic in the phase rate");
+  const auto& pd = plant.domains()[static_cast<size_t>(I.hybrid)];
+  I.n = cl.state_layout().num_coordinates;
+  I.structure = cl.constraint_structure(I.hybrid);
+  I.p = I.structure.num_outputs();
+  I.M = I.structure.degree;
+  I.m = static_cast<int>(pd.inputs.size());
+  if (I.p != I.m) throw ConfigError(what + ": domain '" + dc.domain + "' has " + std::to_string(I.m) + " inputs for " + std::to_string(I.p) + " outputs");
+  if (I.p + 1 + static_cast<int>(pd.constraints.size()) != I.n)
+    throw ConfigError(what + " needs one degree of underactuation: outputs + phase + constraints = coordinates");
+  I.num_local = 1 + 3 * I.p;
+  if (I.num_local > hzd::kMaxPlantDirections) throw ConfigError(what + ": too many outputs");
+  if (!I.description.constraints.domain_fractions.empty() || !I.description.constraints.end_bounds.empty())
+    throw ConfigError(what + " has no domain fractions or end bounds (one domain)");
+  I.s_end = I.description.constraints.phase_end;
+
+  I.constraints = pd.constraints;
+  for (size_t r = 0; r < pd.constraints.size(); ++r) {
+    const auto& c = pd.constraints[r];
+    I.constraint_points.push_back(c.kind == hzd::PlantConstraint::Kind::point ? robot.point_index(c.point) : -1);
+    if (c.kind == hzd::PlantConstraint::Kind::point && c.axis == 1 && I.normal_row < 0) I.normal_row = static_cast<int>(r);
+    if (c.kind == hzd::PlantConstraint::Kind::point && c.axis == 0 && I.tangential_row < 0) I.tangential_row = static_cast<int>(r);
+  }
+  const std::string guard_name = phase.end_guard_name;
+  const hzd::PlantGuard* plant_guard = nullptr;
+  for (const auto& g : pd.guards)
+    if (g.name == guard_name) plant_guard = &g;
+  if (plant_guard == nullptr || plant_guard->kind != hzd::PlantGuard::Kind::point_position)
+    throw ConfigError(what + ": the step must end at a point-position guard ('" + guard_name + "' is not one)");
+  I.guard_point = robot.point_index(plant_guard->point);
+  I.guard_axis = plant_guard->axis;
+  I.guard_direction = plant_guard->direction;
+  I.guard_threshold = plant_guard->threshold;
+
+  const auto& layout = cl.parameter_layout();
+  I.alpha_offset = layout.block("alpha." + dc.domain).offset;
+  I.theta_offset = layout.block("theta." + dc.domain).offset;
+  I.num_alpha = I.p * (I.M + 1);
+  I.num_variables = I.num_alpha + 3;
+  I.base_p = initial.parameters;
+  I.base_q_guess = initial.starts.front().head(I.n);
+  I.scales = I.nlp->scales();
+
+  I.nodes = numerics::chebyshev_lobatto_nodes(intervals, I.s_end);
+  I.integration = numerics::chebyshev_cumulative_integration(intervals, I.s_end);
+  const int J = intervals + 1;
+  I.basis.resize(I.M + 1, J);
+  I.basis1.resize(I.M + 1, J);
+  I.basis2.resize(I.M + 1, J);
+  for (int j = 0; j < J; ++j) {
+    I.basis.col(j) = control::bernstein_basis(I.M, I.nodes[j]);
+    I.basis1.col(j) = control::bernstein_basis_derivative(I.M, I.nodes[j], 1);
+    I.basis2.col(j) = control::bernstein_basis_derivative(I.M, I.nodes[j], 2);
+  }
+
+  I.input_limit = Eigen::VectorXd::Constant(I.m, opt::infinity);
+  I.inverse_limit2 = Eigen::VectorXd::Ones(I.m);
+  for (int i = 0; i < I.m; ++i) {
+    const auto& actuator = robot.actuators[static_cast<size_t>(pd.inputs[static_cast<size_t>(i)])];
+    if (actuator.torque_limit) {
+      I.input_limit[i] = *actuator.torque_limit;
+      I.inverse_limit2[i] = 1.0 / (*actuator.torque_limit * *actuator.torque_limit);
+      I.limited_inputs.push_back(i);
+    }
+  }
+
+  // Rows, in groups.
+  const auto& cs = I.description.constraints;
+  std::vector<double> lower, upper, scaling;
+  auto add_group = [&](const std::string& name, int size, double lo, double up, double scale) {
+    I.groups.push_back({name, static_cast<int>(lower.size()), size});
+    for (int r = 0; r < size; ++r) {
+      lower.push_back(lo);
+      upper.push_back(up);
+      scaling.push_back(scale);
+    }
+  };
+  const double force = I.scales.force, length = I.scales.length, time = I.scales.time;
+  add_group("invariance", 2 * I.p + 1, 0.0, 0.0, 1.0);
+  add_group("impact", 1, 0.0, 0.0, length);
+  // The guard point moves towards the guard at the impact (else the guard would not fire there).
+  lower.push_back(1e-3 * length / time);
+  upper.push_back(opt::infinity);
+  scaling.push_back(length / time);
+  I.groups.back().size = 2;
+  add_group("periodicity", 1, 0.0, 0.0, 1.0 / (time * time));
+  if (cs.speed) add_group("speed", 1, target_speed - cs.speed_tolerance, target_speed + cs.speed_tolerance, 1.0);
+  const bool contact = I.normal_row >= 0;
+  if (cs.normal_force && contact) add_group("normal_force", J, cl.description().path.min_normal_force, opt::infinity, force);
+  if (cs.friction && contact && I.tangential_row >= 0) add_group("friction", 2 * J, -opt::infinity, 0.0, force);
+  if (cs.clearance && dc.clearance) {
+    I.clearance_point = robot.point_index(dc.clearance->point);
+    I.clearance_height = dc.clearance->height;
+    add_group("clearance", J - 2, 0.0, opt::infinity, length);
+  }
+  if (cs.phase_monotone) add_group("phase_rate", J, 0.0, opt::infinity, 1.0 / (time * time));
+  if (cs.torque_limits && !I.limited_inputs.empty()) {
+    I.groups.push_back({"torque_limits", static_cast<int>(lower.size()), static_cast<int>(I.limited_inputs.size()) * J});
+    for (int a : I.limited_inputs)
+      for (int j = 0; j < J; ++j) {
+        lower.push_back(-I.input_limit[a]);
+        upper.push_back(I.input_limit[a]);
+        scaling.push_back(I.scales.torque[pd.inputs[static_cast<size_t>(a)]]);
+      }
+  }
+  if (cs.workspace && !robot.limits.empty()) {
+    I.groups.push_back({"workspace", static_cast<int>(lower.size()), static_cast<int>(robot.limits.size()) * J});
+    for (const auto& limit : robot.limits)
+      for (int j = 0; j < J; ++j) {
+        lower.push_back(limit.lower);
+        upper.push_back(limit.upper);
+        scaling.push_back(1.0);
+      }
+  }
+  if (cs.contact_start_force > 0.0 && contact)
+    add_group("contact_start_force", 1, cs.contact_start_force * I.scales.weight, opt::infinity, force);
+  I.num_rows = static_cast<int>(lower.size());
+  I.row_lower = Eigen::Map<const Eigen::VectorXd>(lower.data(), I.num_rows);
+  I.row_upper = Eigen::Map<const Eigen::VectorXd>(upper.data(), I.num_rows);
+  I.row_scaling = Eigen::Map<const Eigen::VectorXd>(scaling.data(), I.num_rows);
+
+  // Variables: every α, θ⁺ and θ⁻, ζ⁺; bounds and fixed entries from the problem.
+  const Eigen::VectorXd w0 = encode(initial);
+  Eigen::VectorXd lo = Eigen::VectorXd::Constant(I.num_variables, -opt::infinity);
+  Eigen::VectorXd up = Eigen::VectorXd::Constant(I.num_variables, opt::infinity);
+  lo[I.num_alpha + 2] = 0.0;
+  auto variable_of_parameter = [&](int index) {
+    if (index >= I.alpha_offset && index < I.alpha_offset + I.num_alpha) return index - I.alpha_offset;
+    if (index >= I.theta_offset && index < I.theta_offset + 2) return I.num_alpha + index - I.theta_offset;
+    return -1;
+  };
+  for (const auto& b : I.description.variables.bounds)
+    if (const int v = variable_of_parameter(b.index); v >= 0) {
+      lo[v] = std::max(lo[v], b.lower);
+      up[v] = std::min(up[v], b.upper);
+    }
+  for (int index : I.description.variables.fixed_indices)
+    if (const int v = variable_of_parameter(index); v >= 0) lo[v] = up[v] = w0[v];
+  const std::string alpha_set = "alpha." + dc.domain, theta_set = "theta." + dc.domain;
+  I.problem.add_variable_set(opt::VariableSet(alpha_set, w0.head(I.num_alpha), lo.head(I.num_alpha), up.head(I.num_alpha)));
+  I.problem.add_variable_set(opt::VariableSet(theta_set, w0.segment(I.num_alpha, 2), lo.segment(I.num_alpha, 2),
+                                              up.segment(I.num_alpha, 2)));
+  I.problem.add_variable_set(opt::VariableSet("zeta_plus", w0.tail(1), lo.tail(1), up.tail(1),
+                                              Eigen::VectorXd::Constant(1, 1.0 / (time * time))));
+  const std::vector<std::string> sets = {alpha_set, theta_set, "zeta_plus"};
+  for (const auto& g : I.groups)
+    I.problem.add_constraint_set(std::make_shared<Impl::Constraint>(I, g.name, g.offset, g.size, sets));
+  I.problem.add_cost_term(std::make_shared<Impl::Cost>(I, to_string(I.description.cost.kind), I.nlp->cost_weight(), sets));
+}
+
+ZeroDynamicsNlp::~ZeroDynamicsNlp() = default;
+
+const opt::Problem& ZeroDynamicsNlp::problem() const { return impl_->problem; }
+const GaitNlp& ZeroDynamicsNlp::nlp() const { return *impl_->nlp; }
+int ZeroDynamicsNlp::intervals() const { return impl_->intervals; }
+double ZeroDynamicsNlp::cost_weight() const { return impl_->nlp->cost_weight(); }
+
+Eigen::VectorXd ZeroDynamicsNlp::encode(const GaitPoint& gait) const {
+  const Impl& I = *impl_;
+  if (gait.parameters.size() != I.base_p.size() || gait.starts.empty() || gait.starts.front().size() != 2 * I.n)
+    throw ConfigError("zero dynamics: the gait has the wrong shape for this closed loop");
+  Eigen::VectorXd w(I.num_variables);
+  w.head(I.num_alpha) = gait.parameters.segment(I.alpha_offset, I.num_alpha);
+  w.segment(I.num_alpha, 2) = gait.parameters.segment(I.theta_offset, 2);
+  const double rate = I.structure.phase_gradient.dot(gait.starts.front().tail(I.n));
+  w[I.num_alpha + 2] = 0.5 * rate * rate;
+  return w;
+}
+
+GaitPoint ZeroDynamicsNlp::decode(const Eigen::VectorXd& w) const {
+  const Impl& I = *impl_;
+  GaitPoint gait;
+  gait.parameters = I.parameters_of(w);
+  ZeroDynamicsStep s = step(w);
+  if (!s.ok) throw DataError("zero dynamics: no step at this point: " + s.failure);
+  gait.starts = {s.x_plus.head(2 * I.n)};
+  return gait;
+}
+
+ZeroDynamicsStep ZeroDynamicsNlp::step(const Eigen::VectorXd& w) const {
+  ZeroDynamicsStep out;
+  try {
+    Vector<double> rows;
+    double cost = 0.0;
+    impl_->compute(w, rows, cost, &out);
+    out.ok = true;
+  } catch (const Error& error) {
+    out.ok = false;
+    out.failure = error.what();
+  }
+  return out;
+}
+
+double ZeroDynamicsNlp::cost(const Eigen::VectorXd& w) const {
+  const auto& e = impl_->evaluate(w, false);
+  return e.ok ? e.cost : kNaN;
+}
+
+}  // namespace gait::gaitopt
