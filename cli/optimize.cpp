@@ -32,6 +32,7 @@ struct OptimizeOptions {
   std::string output;
   std::optional<double> speed;
   std::optional<std::string> solver;
+  std::optional<std::string> formulation;
   std::string init;
   std::optional<double> max_time;
   std::optional<int> max_iterations;
@@ -49,6 +50,7 @@ int run(const OptimizeOptions& o) {
   if (o.rel_tol) problem.description.simulation.rel_tol = *o.rel_tol;
   if (o.abs_tol) problem.description.simulation.abs_tol = *o.abs_tol;
   problem.description.simulation.threads = o.jobs;
+  if (o.formulation) problem.description.formulation = *gaitopt::formulation_from_string(*o.formulation);
   if (o.derivative_test_step) {
     if (!o.derivative_test) throw ConfigError("--derivative-test-step needs --derivative-test");
     gaitopt::SolverSettings& settings = problem.description.solver;
@@ -119,6 +121,7 @@ int run(const OptimizeOptions& o) {
     j["wall_time"] = s.wall_time;
     j["cost"] = result.best_cost;
     j["cost_kind"] = gaitopt::to_string(problem.description.cost.kind);
+    j["formulation"] = gaitopt::to_string(problem.description.formulation);
     j["max_violation"] = best.empty() ? nullptr : nlohmann::json(best.max_violation());
     j["most_violated_set"] = best.empty() ? "" : best.most_violated_set();
     j["polished_violation"] = polished_violation ? nlohmann::json(*polished_violation) : nullptr;
@@ -183,6 +186,10 @@ void register_optimize(CLI::App& app, Commands& commands) {
   sub->add_option("--speed", options->speed, "Target average speed in m/s (overrides optimisation.speed)");
   sub->add_option("--solver", options->solver, "ipopt, nlopt-slsqp, nlopt-cobyla, fpsqp (feasible-path SQP), or lm (feasibility only) (overrides optimisation.solver.name)")
       ->check(CLI::IsMember(solvers::solver_names()));
+  sub->add_option("--formulation", options->formulation,
+                  "multiple_shooting (simulated phases) or zero_dynamics (one-domain walking by quadrature on the zero "
+                  "dynamics) (overrides optimisation.formulation)")
+      ->check(CLI::IsMember({"multiple_shooting", "zero_dynamics"}));
   sub->add_option("--init", options->init, "Start from an earlier gait table written by gait optimize");
   sub->add_option("--max-time", options->max_time, "Wall-time limit in s; the best point is written when it is hit");
   sub->add_option("--max-iterations", options->max_iterations, "Iteration limit (NLopt: evaluations)");

@@ -33,6 +33,20 @@ std::string to_string(GuessMethod method) {
   return "?";
 }
 
+std::string to_string(Formulation formulation) {
+  switch (formulation) {
+    case Formulation::multiple_shooting: return "multiple_shooting";
+    case Formulation::zero_dynamics: return "zero_dynamics";
+  }
+  return "?";
+}
+
+std::optional<Formulation> formulation_from_string(const std::string& name) {
+  for (Formulation f : {Formulation::multiple_shooting, Formulation::zero_dynamics})
+    if (to_string(f) == name) return f;
+  return std::nullopt;
+}
+
 namespace {
 
 bool positive_finite(double v) { return std::isfinite(v) && v > 0.0; }
@@ -449,9 +463,15 @@ OptimisationDescription load_optimisation_description(const std::string& problem
     top.fail_here("the problem file has no [optimisation] section (see docs/optimisation-problems.md)");
   }
   TableReader t = top.table("optimisation");
-  hzd::check_keys(t, {"speed", "variables", "cost", "constraints", "scaling", "solver", "simulation", "initial_guess"});
+  hzd::check_keys(t, {"speed", "formulation", "zero_dynamics", "variables", "cost", "constraints", "scaling", "solver",
+                      "simulation", "initial_guess"});
   d.speed = t.number("speed");
   if (!positive_finite(d.speed)) t.fail("speed", "must be > 0 (m/s)");
+  if (const auto name = t.optional_string("formulation")) {
+    const auto formulation = formulation_from_string(*name);
+    if (!formulation) t.fail("formulation", "expected \"multiple_shooting\" or \"zero_dynamics\", got '" + *name + "'");
+    d.formulation = *formulation;
+  }
   const toml::table none;
   auto section = [&](const char* key) {
     if (auto s = t.optional_table(key)) return *s;
@@ -476,6 +496,16 @@ OptimisationDescription load_optimisation_description(const std::string& problem
   {
     TableReader s = section("solver");
     read_solver(s, d.solver);
+  }
+  {
+    TableReader s = section("zero_dynamics");
+    hzd::check_keys(s, {"intervals", "solver"});
+    d.zero_dynamics.intervals = positive_integer(s, "intervals", 24);
+    if (d.zero_dynamics.intervals < 2) s.fail("intervals", "must be >= 2");
+    d.zero_dynamics.solver = s.optional_string("solver").value_or("nlopt-slsqp");
+    if (!opt::is_solver_name(d.zero_dynamics.solver) || d.zero_dynamics.solver == "lm")
+      s.fail("solver", "expected a solver that minimises the cost (" + join(opt::solver_names()) + " but lm), got '" +
+                           d.zero_dynamics.solver + "'");
   }
   {
     TableReader s = section("simulation");

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "gait/gaitopt/description.hpp"
+#include "gait/gaitopt/zero_dynamics_nlp.hpp"
 
 namespace gait::gaitopt {
 
@@ -125,6 +126,30 @@ DesignResult design_gait(const OptimisationProblem& problem, double speed, GaitP
   const Designer designer{problem, options, make_solver, TimeBudget(limit)};
 
   DesignResult design;
+  const AcceptanceCriteria criteria = default_criteria(problem.description);
+  if (problem.description.formulation == Formulation::zero_dynamics) {
+    // One solve on the zero dynamics, judged by simulating its gait with the closed loop. The
+    // stages, the polish and the finishing solve belong to the multiple-shooting formulation.
+    const auto& settings = problem.description.zero_dynamics;
+    OptimiseOptions zd_options = options.solve;
+    zd_options.solver = options.solve.solver.value_or(settings.solver);
+    zd_options.max_time = designer.budget.remaining();
+    const std::unique_ptr<opt::Solver> solver = make_solver(*zd_options.solver);
+    design.solver = solver->name();
+    const ZeroDynamicsNlp zd(problem.closed_loop, problem.description, speed, start, settings.intervals);
+    std::ostringstream head;
+    head << "NLP on the zero dynamics: " << zd.problem().num_variables() << " variables, "
+         << zd.problem().num_constraints() << " constraints, " << settings.intervals + 1 << " nodes; solver "
+         << design.solver << ", target speed " << speed << " m/s";
+    designer.log(head.str());
+    const auto& ms = problem.description.solver;
+    if (!ms.feasibility_stages.empty() || ms.polish || !ms.finish_with.empty())
+      designer.log("(the feasibility stages, polish and finish_with of [optimisation.solver] are for "
+                   "formulation = \"multiple_shooting\" and are not run)");
+    design.result = optimise(zd, *solver, zd_options, criteria);
+    design.nlp = std::make_unique<GaitNlp>(problem.closed_loop, problem.description, speed, design.result.best);
+    return design;
+  }
   const std::unique_ptr<opt::Solver> solver = make_solver(options.solve.solver.value_or(problem.description.solver.name));
   design.solver = solver->name();
   start = designer.run_stages(speed, std::move(start));
@@ -147,7 +172,6 @@ DesignResult design_gait(const OptimisationProblem& problem, double speed, GaitP
        << " constraints, " << design.nlp->phases().size() << " phases; solver " << design.solver << ", target speed "
        << speed << " m/s";
   designer.log(head.str());
-  const AcceptanceCriteria criteria = default_criteria(problem.description);
   design.result = optimise(*design.nlp, *solver, main_options, criteria);
 
   // The polish: a feasible polished point replaces the best point; its cost is not minimised

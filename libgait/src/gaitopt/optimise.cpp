@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "gait/errors.hpp"
+#include "gait/gaitopt/zero_dynamics_nlp.hpp"
 #include "gait/opt/evaluator.hpp"
 
 namespace gait::gaitopt {
@@ -455,19 +456,33 @@ opt::SolverOptions solver_options(const OptimisationDescription& description, co
   return o;
 }
 
+namespace {
+// The solve of either transcription, judged by the multiple-shooting NLP `judge` (its simulation).
+template <class Transcription>
+OptimiseResult solve_and_check(const Transcription& transcription, const GaitNlp& judge, opt::Solver& solver,
+                               const OptimiseOptions& options, const AcceptanceCriteria& criteria) {
+  OptimiseResult result;
+  const opt::SolverOptions o = solver_options(judge.description(), options);
+  result.solve = solver.solve(transcription.problem(), o);
+  const opt::Solution& best = !result.solve.best_point.empty() ? result.solve.best_point : result.solve.final_point;
+  const Eigen::VectorXd w = best.empty() ? transcription.problem().initial_point() : best.x();
+  result.best = transcription.decode(w);
+  result.best_cost = best.empty() ? transcription.cost(w) : best.objective() / transcription.cost_weight();
+  if (options.refine_periodic_start && !best.empty() && best.max_violation() <= 1e-3)
+    result.refinement = refine_periodic_start(judge, result.best);
+  result.acceptance = check_gait(judge, result.best, criteria);
+  return result;
+}
+}  // namespace
+
 OptimiseResult optimise(const GaitNlp& nlp, opt::Solver& solver, const OptimiseOptions& options,
                         const AcceptanceCriteria& criteria) {
-  OptimiseResult result;
-  const opt::SolverOptions o = solver_options(nlp.description(), options);
-  result.solve = solver.solve(nlp.problem(), o);
-  const opt::Solution& best = !result.solve.best_point.empty() ? result.solve.best_point : result.solve.final_point;
-  const Eigen::VectorXd w = best.empty() ? nlp.problem().initial_point() : best.x();
-  result.best = nlp.decode(w);
-  result.best_cost = best.empty() ? nlp.cost(w) : best.objective() / nlp.cost_weight();
-  if (options.refine_periodic_start && !best.empty() && best.max_violation() <= 1e-3)
-    result.refinement = refine_periodic_start(nlp, result.best);
-  result.acceptance = check_gait(nlp, result.best, criteria);
-  return result;
+  return solve_and_check(nlp, nlp, solver, options, criteria);
+}
+
+OptimiseResult optimise(const ZeroDynamicsNlp& nlp, opt::Solver& solver, const OptimiseOptions& options,
+                        const AcceptanceCriteria& criteria) {
+  return solve_and_check(nlp, nlp.nlp(), solver, options, criteria);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -39,6 +39,19 @@ enum class GuessMethod {
   gait,     ///< the problem file's [gait] / [initial_gait] section (gait/hzd/gait.hpp)
 };
 
+/// How the step is transcribed into an NLP.
+enum class Formulation {
+  multiple_shooting,  ///< simulated phases with CVODES sensitivities (GaitNlp, gait_nlp.hpp)
+  zero_dynamics,      ///< the step on the zero-dynamics surface by quadrature (ZeroDynamicsNlp,
+                      ///< zero_dynamics_nlp.hpp): one domain, one degree of underactuation
+};
+
+/// Settings of the zero-dynamics formulation ([optimisation.zero_dynamics]).
+struct ZeroDynamicsSettings {
+  int intervals = 24;                  ///< Chebyshev intervals of the quadrature (nodes − 1)
+  std::string solver = "nlopt-slsqp";  ///< its main solver; options as for any solver in [optimisation.solver]
+};
+
 /// Bounds on one gait parameter (by entry name) that is a decision variable.
 struct ParameterBound {
   std::string name;
@@ -200,6 +213,8 @@ struct GuessSettings {
 struct OptimisationDescription {
   std::string file;
   double speed = 0.0;  ///< target average speed (m/s), `--speed` overrides
+  Formulation formulation = Formulation::multiple_shooting;  ///< `--formulation` overrides
+  ZeroDynamicsSettings zero_dynamics;
   VariableSettings variables;
   CostSettings cost;
   ConstraintSettings constraints;
@@ -213,6 +228,9 @@ struct OptimisationDescription {
 std::string to_string(CostKind kind);
 std::string to_string(InvarianceMode mode);
 std::string to_string(GuessMethod method);
+std::string to_string(Formulation formulation);
+/// The formulation of a name ("multiple_shooting", "zero_dynamics"), or std::nullopt.
+std::optional<Formulation> formulation_from_string(const std::string& name);
 
 /// Reads the [optimisation] table of `problem_file` (other sections are ignored) and checks it
 /// against the closed loop: parameter names, coordinates, points and domains must exist. Throws

@@ -37,6 +37,7 @@
 #include <memory>
 
 #include "gait/gaitopt/gait_nlp.hpp"
+#include "gait/gaitopt/optimise.hpp"
 #include "gait/opt/problem.hpp"
 
 namespace gait::gaitopt {
@@ -90,5 +91,10 @@ class ZeroDynamicsNlp {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
+
+/// Solves the zero-dynamics NLP with `solver` from its initial point and checks the best point by
+/// simulating it with the closed loop (check_gait on nlp.nlp()), as optimise() does for GaitNlp.
+OptimiseResult optimise(const ZeroDynamicsNlp& nlp, opt::Solver& solver, const OptimiseOptions& options,
+                        const AcceptanceCriteria& criteria);
 
 }  // namespace gait::gaitopt

@@ -57,4 +57,22 @@ inline Eigen::MatrixXd chebyshev_cumulative_integration(int intervals, double le
   return Q;
 }
 
+/// The degree-N interpolant of `values` (at the nodes of chebyshev_lobatto_nodes(N, length)) at
+/// s, by the barycentric formula with weights (−1)^j, halved at both ends (Berrut & Trefethen,
+/// SIAM Review 46, 2004): stable for any N, exact at the nodes.
+inline double chebyshev_interpolate(const Eigen::VectorXd& values, double length, double s) {
+  const int N = static_cast<int>(values.size()) - 1;
+  if (N < 1) throw std::invalid_argument("chebyshev_interpolate: at least two values are needed");
+  const Eigen::VectorXd nodes = chebyshev_lobatto_nodes(N, length);
+  double numerator = 0.0, denominator = 0.0;
+  for (int j = 0; j <= N; ++j) {
+    const double difference = s - nodes[j];
+    if (difference == 0.0) return values[j];
+    const double weight = ((j % 2 == 0) ? 1.0 : -1.0) * ((j == 0 || j == N) ? 0.5 : 1.0) / difference;
+    numerator += weight * values[j];
+    denominator += weight;
+  }
+  return numerator / denominator;
+}
+
 }  // namespace gait::numerics
