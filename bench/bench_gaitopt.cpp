@@ -1,6 +1,8 @@
 // Gait design by optimisation: cold-start solve time of MABEL running and RABBIT walking with exact
 // derivatives (simulation sensitivities) and with forward finite differences, same solver, same
 // start, in one run; plus the cost of one NLP evaluation (values only, and values + Jacobian).
+// RABBIT runs in both formulations: multiple shooting (BM_RabbitWalking_*) and the zero dynamics
+// (BM_RabbitWalkingZeroDynamics_*, exact against forward and central differences).
 //
 //   cmake --build build --target bench_gaitopt -j2 && build/bin/bench_gaitopt
 //
@@ -18,6 +20,7 @@
 #include "gait/gaitopt/gait_nlp.hpp"
 #include "gait/gaitopt/initial_guess.hpp"
 #include "gait/gaitopt/optimise.hpp"
+#include "gait/gaitopt/zero_dynamics_nlp.hpp"
 #include "gait/opt/evaluator.hpp"
 #include "gait/solvers/factory.hpp"
 #include "paths.hpp"
@@ -33,8 +36,10 @@ struct Setup {
 };
 
 // threads: phases simulated concurrently (SimulationSettings::threads; RABBIT's step is one phase).
-Setup make(const std::string& problem_file, bool seeded_sensitivities = true, int threads = 1) {
+Setup make(const std::string& problem_file, bool seeded_sensitivities = true, int threads = 1,
+           gaitopt::Formulation formulation = gaitopt::Formulation::multiple_shooting) {
   Setup s{gaitopt::load_optimisation_problem(test::source_path("problems/" + problem_file)), {}, nullptr};
+  s.problem.description.formulation = formulation;
   s.problem.description.simulation.seeded_sensitivities = seeded_sensitivities;
   s.problem.description.simulation.threads = threads;
   s.start = gaitopt::initial_gait(s.problem, s.problem.description.speed);
@@ -45,8 +50,9 @@ Setup make(const std::string& problem_file, bool seeded_sensitivities = true, in
 
 // The whole design as `gait optimize` runs it (feasibility stages, main solve, polish, finishing
 // solve: gaitopt::design_gait), timed end to end; the counters are the last solve's.
-void solve(benchmark::State& state, const char* problem_file, opt::DerivativeMode mode) {
-  const Setup s = make(problem_file, true, static_cast<int>(state.range(0)));
+void solve(benchmark::State& state, const char* problem_file, opt::DerivativeMode mode,
+           gaitopt::Formulation formulation = gaitopt::Formulation::multiple_shooting) {
+  const Setup s = make(problem_file, true, static_cast<int>(state.range(0)), formulation);
   gaitopt::DesignOptions options;
   options.solve.derivatives = mode;
   // A cap, so that a design that does not converge ends; the label says how it ended.
@@ -85,6 +91,40 @@ void evaluation(benchmark::State& state, const char* problem_file, bool jacobian
     if (jacobian) benchmark::DoNotOptimize(e.jacobian_values(w));
   }
 }
+
+// One evaluation of the zero-dynamics NLP (RABBIT walking at its cold start).
+void zero_dynamics_evaluation(benchmark::State& state, bool jacobian) {
+  const Setup s = make("rabbit_walking.toml");
+  const gaitopt::ZeroDynamicsNlp zd(s.problem.closed_loop, s.problem.description, s.problem.description.speed, s.start,
+                                    s.problem.description.zero_dynamics.intervals);
+  const opt::Problem& P = zd.problem();
+  Eigen::VectorXd w = P.initial_point();
+  int k = 0;
+  for (auto _ : state) {
+    w[0] += (k++ % 2 == 0 ? 1e-9 : -1e-9);
+    opt::Evaluator e(P);
+    benchmark::DoNotOptimize(e.constraints(w));
+    if (jacobian) benchmark::DoNotOptimize(e.jacobian_values(w));
+  }
+}
+
+constexpr auto kZeroDynamics = gaitopt::Formulation::zero_dynamics;
+void BM_RabbitWalkingZeroDynamics_Exact(benchmark::State& state) {
+  solve(state, "rabbit_walking.toml", opt::DerivativeMode::exact, kZeroDynamics);
+}
+void BM_RabbitWalkingZeroDynamics_ForwardDifference(benchmark::State& state) {
+  solve(state, "rabbit_walking.toml", opt::DerivativeMode::forward_difference, kZeroDynamics);
+}
+void BM_RabbitWalkingZeroDynamics_CentralDifference(benchmark::State& state) {
+  solve(state, "rabbit_walking.toml", opt::DerivativeMode::central_difference, kZeroDynamics);
+}
+void BM_RabbitZeroDynamicsEvaluation_Values(benchmark::State& state) { zero_dynamics_evaluation(state, false); }
+void BM_RabbitZeroDynamicsEvaluation_Jacobian(benchmark::State& state) { zero_dynamics_evaluation(state, true); }
+BENCHMARK(BM_RabbitZeroDynamicsEvaluation_Values)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RabbitZeroDynamicsEvaluation_Jacobian)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RabbitWalkingZeroDynamics_Exact)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_RabbitWalkingZeroDynamics_ForwardDifference)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(5);
+BENCHMARK(BM_RabbitWalkingZeroDynamics_CentralDifference)->Arg(1)->Unit(benchmark::kMillisecond)->Iterations(5);
 
 void BM_MabelRunning_Exact(benchmark::State& state) { solve(state, "mabel_running.toml", opt::DerivativeMode::exact); }
 void BM_MabelRunning_FiniteDifference(benchmark::State& state) {
