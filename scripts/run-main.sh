@@ -19,7 +19,9 @@ cmake -S "$here" -B "$here/build" -DCMAKE_BUILD_TYPE=Release > /dev/null || exit
 cmake --build "$here/build" -j"$jobs" --target gait_cli || exit 70
 gait="$here/build/bin/gait"
 mkdir -p "$out" || exit 73
-gait_file="$out/mabel_running.h5"
+# Outputs are named after the problem: out/mabel_running.h5 for the default one.
+problem_name=$(basename "$problem" .toml)
+gait_file="$out/$problem_name.h5"
 
 status=0
 summary=()
@@ -44,9 +46,9 @@ if [ -f "$gait_file" ]; then
   stage stability-lqr "$out/stability_lqr.txt" "$gait" stability "$gait_file" --no-fd
   stage validate "$out/validate.txt" "$gait" validate "$gait_file" --jobs "$jobs"
   stage simulate "$out/simulate.txt" "$gait" simulate "$gait_file" --steps 10 -o "$out/trajectory.csv"
-  stage export-csv "$out/export_csv.txt" "$gait" export "$gait_file" --format csv -o "$out/mabel_running.csv"
-  stage export-json "$out/export_json.txt" "$gait" export "$gait_file" --format json -o "$out/mabel_running.json"
-  stage export-c-header "$out/export_c.txt" "$gait" export "$gait_file" --format c-header -o "$out/mabel_running_gait.h"
+  stage export-csv "$out/export_csv.txt" "$gait" export "$gait_file" --format csv -o "$out/$problem_name.csv"
+  stage export-json "$out/export_json.txt" "$gait" export "$gait_file" --format json -o "$out/$problem_name.json"
+  stage export-c-header "$out/export_c.txt" "$gait" export "$gait_file" --format c-header -o "$out/${problem_name}_gait.h"
   for what in eigenvalues phase torques grf outputs stick; do
     stage "plot-$what" "$out/plot_$what.txt" "$gait" plot "$gait_file" --what "$what" -o "$out/$what.png"
     "$gait" plot "$gait_file" --what "$what" -o "$out/$what.svg" > /dev/null || true
