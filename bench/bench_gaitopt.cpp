@@ -76,15 +76,12 @@ void solve(benchmark::State& state, const char* problem_file, opt::DerivativeMod
   state.SetLabel(std::string(opt::to_string(last.status)) + " (" + last.solver_status + ")");
 }
 
-// seeded: sensitivities along the decision variables each phase depends on (the default), else
-// along all of its start state and parameters (n + np columns), chained with dz/dw afterwards.
-void evaluation(benchmark::State& state, const char* problem_file, bool jacobian, bool seeded = true) {
-  const Setup s = make(problem_file, seeded, static_cast<int>(state.range(0)));
-  const opt::Problem& P = s.nlp->problem();
+// One evaluation of an NLP (values, or values and Jacobian) at a fresh point each time, so that no
+// cache helps.
+void evaluate_repeatedly(benchmark::State& state, const opt::Problem& P, bool jacobian) {
   Eigen::VectorXd w = P.initial_point();
   int k = 0;
   for (auto _ : state) {
-    // A fresh point each time, so that no cache helps.
     w[0] += (k++ % 2 == 0 ? 1e-9 : -1e-9);
     opt::Evaluator e(P);
     benchmark::DoNotOptimize(e.constraints(w));
@@ -92,20 +89,19 @@ void evaluation(benchmark::State& state, const char* problem_file, bool jacobian
   }
 }
 
+// seeded: sensitivities along the decision variables each phase depends on (the default), else
+// along all of its start state and parameters (n + np columns), chained with dz/dw afterwards.
+void evaluation(benchmark::State& state, const char* problem_file, bool jacobian, bool seeded = true) {
+  const Setup s = make(problem_file, seeded, static_cast<int>(state.range(0)));
+  evaluate_repeatedly(state, s.nlp->problem(), jacobian);
+}
+
 // One evaluation of the zero-dynamics NLP (RABBIT walking at its cold start).
 void zero_dynamics_evaluation(benchmark::State& state, bool jacobian) {
   const Setup s = make("rabbit_walking.toml");
   const gaitopt::ZeroDynamicsNlp zd(s.problem.closed_loop, s.problem.description, s.problem.description.speed, s.start,
                                     s.problem.description.zero_dynamics.intervals);
-  const opt::Problem& P = zd.problem();
-  Eigen::VectorXd w = P.initial_point();
-  int k = 0;
-  for (auto _ : state) {
-    w[0] += (k++ % 2 == 0 ? 1e-9 : -1e-9);
-    opt::Evaluator e(P);
-    benchmark::DoNotOptimize(e.constraints(w));
-    if (jacobian) benchmark::DoNotOptimize(e.jacobian_values(w));
-  }
+  evaluate_repeatedly(state, zd.problem(), jacobian);
 }
 
 constexpr auto kZeroDynamics = gaitopt::Formulation::zero_dynamics;

@@ -26,6 +26,17 @@ using namespace gait;
 
 const gaitopt::SolverFactory factory = [](const std::string& name) { return solvers::make_solver(name); };
 
+// SLSQP on the multiple-shooting NLP started at `gait`: a cheaper feasible point there would mean
+// that the solve which produced `gait` stopped short of the optimum.
+gaitopt::OptimiseResult slsqp_from(const gaitopt::OptimisationProblem& problem, const gaitopt::GaitPoint& gait) {
+  const gaitopt::GaitNlp warm(problem.closed_loop, problem.description, problem.description.speed, gait);
+  const std::unique_ptr<opt::Solver> slsqp = solvers::make_solver("nlopt-slsqp");
+  gaitopt::OptimiseOptions options;
+  options.solver = "nlopt-slsqp";
+  options.max_time = 300.0;
+  return gaitopt::optimise(warm, *slsqp, options, gaitopt::default_criteria(problem.description));
+}
+
 TEST(RabbitWalkingDesign, ColdStartConvergesToAGaitThatPassesEveryCheck) {
   gaitopt::OptimisationProblem problem = gaitopt::load_optimisation_problem(
       test::shipped_problem_copy("rabbit_walking.toml", "gaitopt_rabbit_design"));
@@ -52,13 +63,7 @@ TEST(RabbitWalkingDesign, ColdStartConvergesToAGaitThatPassesEveryCheck) {
   }
 
   // SLSQP from Ipopt's optimum: a lower feasible cost would mean Ipopt stopped short.
-  const gaitopt::GaitNlp warm(problem.closed_loop, problem.description, speed, r.best);
-  const std::unique_ptr<opt::Solver> slsqp = solvers::make_solver("nlopt-slsqp");
-  gaitopt::OptimiseOptions slsqp_options;
-  slsqp_options.solver = "nlopt-slsqp";
-  slsqp_options.max_time = 300.0;
-  const gaitopt::OptimiseResult s =
-      gaitopt::optimise(warm, *slsqp, slsqp_options, gaitopt::default_criteria(problem.description));
+  const gaitopt::OptimiseResult s = slsqp_from(problem, r.best);
   ASSERT_FALSE(s.solve.final_point.empty());
   if (s.solve.final_point.max_violation() <= problem.description.solver.constraint_tolerance) {
     EXPECT_GT(s.best_cost, 0.99 * r.best_cost) << "SLSQP found a feasible gait 1 % cheaper than Ipopt's optimum";
@@ -86,13 +91,7 @@ TEST(RabbitWalkingDesign, ZeroDynamicsColdStartReachesTheOptimumOfTheMultipleSho
   EXPECT_NEAR(m.cost, r.best_cost, 1e-5 * r.best_cost);
 
   // An optimum of the multiple-shooting NLP too: SLSQP there finds no cheaper feasible gait.
-  const gaitopt::GaitNlp shooting(problem.closed_loop, problem.description, speed, r.best);
-  const std::unique_ptr<opt::Solver> slsqp = solvers::make_solver("nlopt-slsqp");
-  gaitopt::OptimiseOptions slsqp_options;
-  slsqp_options.solver = "nlopt-slsqp";
-  slsqp_options.max_time = 300.0;
-  const gaitopt::OptimiseResult s =
-      gaitopt::optimise(shooting, *slsqp, slsqp_options, gaitopt::default_criteria(problem.description));
+  const gaitopt::OptimiseResult s = slsqp_from(problem, r.best);
   ASSERT_FALSE(s.solve.best_point.empty());
   EXPECT_LE(s.solve.best_point.max_violation(), problem.description.solver.constraint_tolerance);
   EXPECT_NEAR(s.best_cost, r.best_cost, 1e-3 * r.best_cost);

@@ -10,6 +10,7 @@
 #include "gait/errors.hpp"
 #include "gait/hzd/autodiff.hpp"
 #include "gait/numerics/chebyshev.hpp"
+#include "gait/numerics/small_linear_solve.hpp"
 
 namespace gait::gaitopt {
 
@@ -63,39 +64,6 @@ S dot(const Eigen::VectorXd& c, const Vector<S>& v) {
       sum = S(sum + term);
     }
   return sum;
-}
-
-// A x = b for a small square A by Gaussian elimination with partial pivoting on the values.
-template <class S>
-Vector<S> solve_small(Matrix<S> A, Vector<S> b) {
-  const Eigen::Index n = A.rows();
-  for (Eigen::Index k = 0; k < n; ++k) {
-    Eigen::Index pivot = k;
-    for (Eigen::Index i = k + 1; i < n; ++i)
-      if (std::abs(value_of(A(i, k))) > std::abs(value_of(A(pivot, k)))) pivot = i;
-    if (value_of(A(pivot, k)) == 0.0) throw DataError("the decoupling matrix J_y A is singular");
-    A.row(k).swap(A.row(pivot));
-    std::swap(b[k], b[pivot]);
-    for (Eigen::Index i = k + 1; i < n; ++i) {
-      const S factor = S(A(i, k) / A(k, k));
-      for (Eigen::Index j = k; j < n; ++j) {
-        const S term = S(factor * A(k, j));
-        A(i, j) = S(A(i, j) - term);
-      }
-      const S term = S(factor * b[k]);
-      b[i] = S(b[i] - term);
-    }
-  }
-  Vector<S> x(n);
-  for (Eigen::Index k = n - 1; k >= 0; --k) {
-    S sum = b[k];
-    for (Eigen::Index j = k + 1; j < n; ++j) {
-      const S term = S(A(k, j) * x[j]);
-      sum = S(sum - term);
-    }
-    x[k] = S(sum / A(k, k));
-  }
-  return x;
 }
 
 // What the dynamics give at one node: θ̈ = κ₁ θ̇² + κ₂, u = u₀ + θ̇² u₂, λ = λ₀ + θ̇² λ₂.
@@ -219,8 +187,8 @@ struct ZeroDynamicsNlp::Impl {
       rhs_rest[i] = T(-drift_rest[i]);
       rhs_unit[i] = T(h2[i] - drift_unit[i]);
     }
-    const Vector<T> u_rest = solve_small(product(Jy, at_rest.ddq_input), rhs_rest);
-    const Vector<T> u_unit = solve_small(product(Jy, at_unit_rate.ddq_input), rhs_unit);
+    const Vector<T> u_rest = numerics::solve_small_system<T>(product(Jy, at_rest.ddq_input), rhs_rest);
+    const Vector<T> u_unit = numerics::solve_small_system<T>(product(Jy, at_unit_rate.ddq_input), rhs_unit);
     const Vector<T> input_rest = product(at_rest.ddq_input, u_rest);
     const Vector<T> input_unit = product(at_unit_rate.ddq_input, u_unit);
     Vector<T> ddq_rest(n), ddq_unit(n);

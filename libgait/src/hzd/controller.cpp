@@ -3,6 +3,7 @@
 #include <cmath>
 
 #include "gait/errors.hpp"
+#include "gait/numerics/small_linear_solve.hpp"
 
 namespace gait::hzd {
 namespace {
@@ -23,42 +24,6 @@ Vector<S> acceleration_command(const OutputDynamics<S>& d, const ControllerGains
   return w;
 }
 
-/// Solves the p × p system by partial-pivot LU written out scalar by scalar, so that every
-/// AutoDiff intermediate is materialised (Eigen's LU mixes unevaluated AutoDiff expressions).
-template <class S>
-Vector<S> solve_small(Matrix<S> a, Vector<S> b) {
-  const Eigen::Index p = b.size();
-  for (Eigen::Index k = 0; k < p; ++k) {
-    Eigen::Index pivot = k;
-    for (Eigen::Index i = k + 1; i < p; ++i)
-      if (std::abs(control::detail::value_of(a(i, k))) > std::abs(control::detail::value_of(a(pivot, k)))) pivot = i;
-    if (pivot != k) {
-      a.row(k).swap(a.row(pivot));
-      std::swap(b[k], b[pivot]);
-    }
-    const S inv = S(1.0 / a(k, k));
-    for (Eigen::Index i = k + 1; i < p; ++i) {
-      const S factor = S(a(i, k) * inv);
-      for (Eigen::Index j = k + 1; j < p; ++j) {
-        const S t = S(factor * a(k, j));
-        a(i, j) = S(a(i, j) - t);
-      }
-      const S t = S(factor * b[k]);
-      b[i] = S(b[i] - t);
-    }
-  }
-  Vector<S> x(p);
-  for (Eigen::Index k = p - 1; k >= 0; --k) {
-    S sum = b[k];
-    for (Eigen::Index j = k + 1; j < p; ++j) {
-      const S t = S(a(k, j) * x[j]);
-      sum = S(sum - t);
-    }
-    x[k] = S(sum / a(k, k));
-  }
-  return x;
-}
-
 class DecoupledController final : public Controller {
  public:
   DecoupledController(std::string name, const ControllerGains& gains, bool cancel_drift)
@@ -73,7 +38,7 @@ class DecoupledController final : public Controller {
  private:
   template <class S>
   void compute(const OutputDynamics<S>& d, Vector<S>& u) const {
-    u = solve_small<S>(d.decoupling, acceleration_command(d, gains_, cancel_drift_));
+    u = numerics::solve_small_system<S>(d.decoupling, acceleration_command(d, gains_, cancel_drift_));
   }
 
   std::string name_;
