@@ -277,16 +277,22 @@ struct ZeroDynamicsNlp::Impl {
     rhs.setZero();
     for (int i = 0; i < p; ++i) rhs(i, 1 + p + i) = 1.0;
     {
+      // q depends on the first 1 + p inputs only (θ and h): differentiate the held points'
+      // velocities along those.
+      const int Lq = 1 + p;
       Vector<GlobalScalar> q_ad(n), dq_ad(n);
       for (int k = 0; k < n; ++k) {
-        q_ad[k] = GlobalScalar(q[k], q_local.row(k).transpose());
-        dq_ad[k] = GlobalScalar(dq[k], Eigen::VectorXd::Zero(L));
+        q_ad[k] = GlobalScalar(q[k], q_local.row(k).head(Lq).transpose());
+        dq_ad[k] = GlobalScalar(dq[k], Eigen::VectorXd::Zero(Lq));
       }
+      int last_point = -1;
+      Eigen::Matrix<GlobalScalar, 2, 1> v;
       for (size_t r = 0; r < constraints.size(); ++r) {
         if (constraints[r].kind != hzd::PlantConstraint::Kind::point) continue;
-        const auto v = cl->plant().point_velocity(constraint_points[r], q_ad, dq_ad);
-        const Eigen::VectorXd d = hzd::ad_gradient(v[constraints[r].axis], L);
-        rhs.row(p + 1 + static_cast<Eigen::Index>(r)) = -d.transpose();
+        if (constraint_points[r] != last_point) v = cl->plant().point_velocity(constraint_points[r], q_ad, dq_ad);
+        last_point = constraint_points[r];
+        const Eigen::VectorXd d = hzd::ad_gradient(v[constraints[r].axis], Lq);
+        rhs.row(p + 1 + static_cast<Eigen::Index>(r)).head(Lq) = -d.transpose();
       }
     }
     const Eigen::MatrixXd dq_local = K.solve(rhs);
