@@ -246,6 +246,15 @@ INSTANTIATE_TEST_SUITE_P(
                 "optimisation\\.constraints\\.phase_end", "must lie in (0.5, 1]"},
         BadCase{"settle_steps", "[optimisation]\nspeed = 1.0\n[optimisation.initial_guess]\nsettle_steps = 2.5\n",
                 "optimisation\\.initial_guess\\.settle_steps", "must be an integer 0..10000"},
+        BadCase{"formulation", "[optimisation]\nspeed = 1.0\nformulation = \"collocation\"\n",
+                "optimisation\\.formulation", "got 'collocation'"},
+        BadCase{"zero_dynamics_intervals", "[optimisation]\nspeed = 1.0\n[optimisation.zero_dynamics]\nintervals = 1\n",
+                "optimisation\\.zero_dynamics\\.intervals", "must be >= 2"},
+        BadCase{"zero_dynamics_solver", "[optimisation]\nspeed = 1.0\n[optimisation.zero_dynamics]\nsolver = \"lm\"\n",
+                "optimisation\\.zero_dynamics\\.solver", "a solver that minimises the cost"},
+        BadCase{"zero_dynamics_options",
+                "[optimisation]\nspeed = 1.0\n[optimisation.zero_dynamics]\noptions_by_solver = { snopt = { a = 1 } }\n",
+                "optimisation\\.zero_dynamics\\.options_by_solver", "unknown solver 'snopt'"},
         BadCase{"missing_section", "", "\\(top level\\)", "no [optimisation] section"}),
     [](const ::testing::TestParamInfo<BadCase>& info) { return std::string(info.param.name); });
 

@@ -96,12 +96,11 @@ TEST(RabbitWalkingDesign, ZeroDynamicsColdStartReachesTheOptimumOfTheMultipleSho
   EXPECT_LE(s.solve.best_point.max_violation(), problem.description.solver.constraint_tolerance);
   EXPECT_NEAR(s.best_cost, r.best_cost, 1e-3 * r.best_cost);
 
-  // Ipopt from the same cold start reaches the same optimum, with the Hessian of the Lagrangian by
-  // differences of the exact Jacobians (its limited-memory quasi-Newton wanders on this NLP).
-  gaitopt::OptimisationProblem with_ipopt = problem;
-  with_ipopt.description.zero_dynamics.solver = "ipopt";
-  with_ipopt.description.solver.options["hessian_approximation"] = std::string("exact");
-  const gaitopt::DesignResult ipopt = gaitopt::design_gait(with_ipopt, speed, start, options, factory);
+  // Ipopt from the same cold start reaches the same optimum, with the file's zero-dynamics options
+  // for it: the Hessian of the Lagrangian by differences of the exact Jacobians.
+  gaitopt::DesignOptions ipopt_options = options;
+  ipopt_options.solve.solver = "ipopt";
+  const gaitopt::DesignResult ipopt = gaitopt::design_gait(problem, speed, start, ipopt_options, factory);
   ASSERT_TRUE(ipopt.result.solve.succeeded()) << ipopt.result.solve.solver_status;
   EXPECT_EQ(ipopt.result.solve.solver, "ipopt");
   EXPECT_NEAR(ipopt.result.best_cost, r.best_cost, 1e-4 * r.best_cost);

@@ -41,6 +41,14 @@ std::string to_string(Formulation formulation) {
   return "?";
 }
 
+OptimisationDescription with_zero_dynamics_options(OptimisationDescription description, const std::string& solver) {
+  const auto extra = description.zero_dynamics.options_by_solver.find(solver);
+  if (extra == description.zero_dynamics.options_by_solver.end()) return description;
+  auto& target = solver == description.solver.name ? description.solver.options : description.solver.options_by_solver[solver];
+  for (const auto& [key, value] : extra->second) target[key] = value;
+  return description;
+}
+
 std::optional<Formulation> formulation_from_string(const std::string& name) {
   for (Formulation f : {Formulation::multiple_shooting, Formulation::zero_dynamics})
     if (to_string(f) == name) return f;
@@ -499,13 +507,23 @@ OptimisationDescription load_optimisation_description(const std::string& problem
   }
   {
     TableReader s = section("zero_dynamics");
-    hzd::check_keys(s, {"intervals", "solver"});
+    hzd::check_keys(s, {"intervals", "solver", "options_by_solver"});
     d.zero_dynamics.intervals = positive_integer(s, "intervals", 24);
     if (d.zero_dynamics.intervals < 2) s.fail("intervals", "must be >= 2");
     d.zero_dynamics.solver = s.optional_string("solver").value_or("nlopt-slsqp");
     if (!opt::is_solver_name(d.zero_dynamics.solver) || d.zero_dynamics.solver == "lm")
       s.fail("solver", "expected a solver that minimises the cost (" + join(opt::solver_names()) + " but lm), got '" +
                            d.zero_dynamics.solver + "'");
+    if (const toml::node* node = s.get("options_by_solver")) {
+      const toml::table* table = node->as_table();
+      if (!table) s.fail("options_by_solver", "expected a table of solver names, each with a table of options");
+      for (auto&& [key, value] : *table) {
+        const std::string solver(key.str());
+        if (!opt::is_solver_name(solver))
+          s.fail("options_by_solver", "unknown solver '" + solver + "' (" + join(opt::solver_names()) + ")");
+        d.zero_dynamics.options_by_solver[solver] = solver_option_table(s, "options_by_solver." + solver, value);
+      }
+    }
   }
   {
     TableReader s = section("simulation");

@@ -136,7 +136,8 @@ DesignResult design_gait(const OptimisationProblem& problem, double speed, GaitP
     zd_options.max_time = designer.budget.remaining();
     const std::unique_ptr<opt::Solver> solver = make_solver(*zd_options.solver);
     design.solver = solver->name();
-    const ZeroDynamicsNlp zd(problem.closed_loop, problem.description, speed, start, settings.intervals);
+    const ZeroDynamicsNlp zd(problem.closed_loop, with_zero_dynamics_options(problem.description, design.solver), speed,
+                             start, settings.intervals);
     std::ostringstream head;
     head << "NLP on the zero dynamics: " << zd.problem().num_variables() << " variables, "
          << zd.problem().num_constraints() << " constraints, " << settings.intervals + 1 << " nodes; solver "

@@ -50,7 +50,12 @@ enum class Formulation {
 struct ZeroDynamicsSettings {
   int intervals = 24;                  ///< Chebyshev intervals of the quadrature (nodes − 1)
   std::string solver = "nlopt-slsqp";  ///< its main solver; options as for any solver in [optimisation.solver]
+  /// Options of a solver for this formulation only, by solver name, on top of (and overriding)
+  /// that solver's options in [optimisation.solver] (e.g. Ipopt's exact Hessian, too costly for
+  /// the multiple-shooting NLP).
+  std::map<std::string, std::map<std::string, opt::OptionValue>> options_by_solver;
 };
+
 
 /// Bounds on one gait parameter (by entry name) that is a decision variable.
 struct ParameterBound {
@@ -231,6 +236,9 @@ std::string to_string(GuessMethod method);
 std::string to_string(Formulation formulation);
 /// The formulation of a name ("multiple_shooting", "zero_dynamics"), or std::nullopt.
 std::optional<Formulation> formulation_from_string(const std::string& name);
+/// The description with the zero-dynamics formulation's options of `solver` merged into
+/// [optimisation.solver]'s for that solver (where solver_options() reads them).
+OptimisationDescription with_zero_dynamics_options(OptimisationDescription description, const std::string& solver);
 
 /// Reads the [optimisation] table of `problem_file` (other sections are ignored) and checks it
 /// against the closed loop: parameter names, coordinates, points and domains must exist. Throws
