@@ -26,30 +26,25 @@ gait_file="$out/$problem_name.h5"
 
 status=0
 summary=()
-# stage NAME LOG COMMAND...: runs COMMAND, tees its stdout into LOG, records the exit code.
-stage() {
-  local name=$1 log=$2
-  shift 2
+# run_stage COUNTED NAME LOG COMMAND...: runs COMMAND, tees its stdout into LOG, records the exit
+# code; with COUNTED = no the code is listed but does not decide the job's.
+run_stage() {
+  local counted=$1 name=$2 log=$3
+  shift 3
   echo "== $name: $*"
   "$@" | tee "$log"
   local code=${PIPESTATUS[0]}
-  summary+=("$(printf '%-22s exit %-3s %s' "$name" "$code" "$log")")
-  if [ "$code" -ne 0 ] && [ "$status" -eq 0 ]; then status=$code; fi
-  return "$code"
+  local note=""
+  [ "$counted" = yes ] || note=" (inner loop only; listed, not counted)"
+  summary+=("$(printf '%-22s exit %-3s %s%s' "$name" "$code" "$log" "$note")")
+  if [ "$counted" = yes ] && [ "$code" -ne 0 ] && [ "$status" -eq 0 ]; then status=$code; fi
+  return 0
 }
-# report NAME LOG COMMAND...: a stage whose exit code is listed but does not decide the job's.
+stage() { run_stage yes "$@"; }
 # `gait simulate` runs the inner loop alone (it has no outer loop yet): a gait whose inner loop is
 # unstable, as the cheapest MABEL gait is (ρ = 31.8; stable with Γ^β), falls there by design of
 # the gait, not by a failure of the job. `gait stability` and `gait validate` judge it with Γ^β.
-report() {
-  local name=$1 log=$2
-  shift 2
-  echo "== $name: $*"
-  "$@" | tee "$log"
-  local code=${PIPESTATUS[0]}
-  summary+=("$(printf '%-22s exit %-3s %s (inner loop only; listed, not counted)' "$name" "$code" "$log")")
-  return 0
-}
+report() { run_stage no "$@"; }
 
 "$gait" --version
 stage optimize "$out/optimize.txt" "$gait" optimize "$problem" -o "$gait_file" --max-time "$max_time" --jobs "$jobs"

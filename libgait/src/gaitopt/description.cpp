@@ -284,6 +284,26 @@ std::map<std::string, opt::OptionValue> solver_option_table(TableReader& t, cons
   return options;
 }
 
+// The table `options_by_solver` of t: solver name -> its options. A solver named `main_solver`
+// may not appear (its options go in `options`); "" allows every solver.
+std::map<std::string, std::map<std::string, opt::OptionValue>> options_by_solver(TableReader& t,
+                                                                                  const std::string& main_solver) {
+  std::map<std::string, std::map<std::string, opt::OptionValue>> out;
+  const toml::node* node = t.get("options_by_solver");
+  if (!node) return out;
+  const toml::table* table = node->as_table();
+  if (!table) t.fail("options_by_solver", "expected a table of solver names, each with a table of options");
+  for (auto&& [key, value] : *table) {
+    const std::string solver(key.str());
+    if (!opt::is_solver_name(solver))
+      t.fail("options_by_solver", "unknown solver '" + solver + "' (" + join(opt::solver_names()) + ")");
+    if (solver == main_solver)
+      t.fail("options_by_solver", "'" + solver + "' is the solver `name`: its options go in 'options'");
+    out[solver] = solver_option_table(t, "options_by_solver." + solver, value);
+  }
+  return out;
+}
+
 void read_solver(TableReader& t, SolverSettings& s) {
   hzd::check_keys(t, {"name", "tolerance", "constraint_tolerance", "max_iterations", "max_time", "derivatives",
                       "print_level", "options", "options_by_solver", "feasibility_stages", "feasibility_speed_step",
@@ -300,17 +320,7 @@ void read_solver(TableReader& t, SolverSettings& s) {
   if (level != std::floor(level) || level < 0 || level > 12) t.fail("print_level", "must be an integer 0..12");
   s.print_level = static_cast<int>(level);
   if (const toml::node* node = t.get("options")) s.options = solver_option_table(t, "options", *node);
-  if (const toml::node* node = t.get("options_by_solver")) {
-    const toml::table* table = node->as_table();
-    if (!table) t.fail("options_by_solver", "expected a table of solver names, each with a table of options");
-    for (auto&& [key, value] : *table) {
-      const std::string solver(key.str());
-      if (!opt::is_solver_name(solver))
-        t.fail("options_by_solver", "unknown solver '" + solver + "' (" + join(opt::solver_names()) + ")");
-      if (solver == s.name) t.fail("options_by_solver", "'" + solver + "' is the solver `name`: its options go in 'options'");
-      s.options_by_solver[solver] = solver_option_table(t, "options_by_solver." + solver, value);
-    }
-  }
+  s.options_by_solver = options_by_solver(t, s.name);
   if (const toml::node* node = t.get("feasibility_stages")) {
     const char* expected = "expected an array of stages, each an array of constraint groups to relax, e.g. "
                            "[[\"speed\", \"domain_fractions\"], []]";
@@ -514,16 +524,7 @@ OptimisationDescription load_optimisation_description(const std::string& problem
     if (!opt::is_solver_name(d.zero_dynamics.solver) || d.zero_dynamics.solver == "lm")
       s.fail("solver", "expected a solver that minimises the cost (" + join(opt::solver_names()) + " but lm), got '" +
                            d.zero_dynamics.solver + "'");
-    if (const toml::node* node = s.get("options_by_solver")) {
-      const toml::table* table = node->as_table();
-      if (!table) s.fail("options_by_solver", "expected a table of solver names, each with a table of options");
-      for (auto&& [key, value] : *table) {
-        const std::string solver(key.str());
-        if (!opt::is_solver_name(solver))
-          s.fail("options_by_solver", "unknown solver '" + solver + "' (" + join(opt::solver_names()) + ")");
-        d.zero_dynamics.options_by_solver[solver] = solver_option_table(s, "options_by_solver." + solver, value);
-      }
-    }
+    d.zero_dynamics.options_by_solver = options_by_solver(s, "");
   }
   {
     TableReader s = section("simulation");
