@@ -165,16 +165,7 @@ struct ClosedLoopRunner::Impl {
     const Eigen::VectorXd q = x.head(n);
     robot::RobotData<double> data(*robot);
     const Eigen::MatrixXd D = robot::mass_matrix(*robot, data, q);
-    const auto& pd = loop->plant().domains()[static_cast<size_t>(loop->hybrid_domain(section_domain))];
-    Eigen::MatrixXd Jc = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(pd.constraints.size()), n);
-    for (size_t i = 0; i < pd.constraints.size(); ++i) {
-      const auto& c = pd.constraints[i];
-      if (c.kind == hzd::PlantConstraint::Kind::point)
-        Jc.row(static_cast<Eigen::Index>(i)) =
-            loop->plant().point_jacobian(robot_desc.point_index(c.point), q).row(c.axis);
-      else
-        Jc(static_cast<Eigen::Index>(i), c.coordinate) = 1.0;
-    }
+    const Eigen::MatrixXd Jc = loop->plant().constraint_jacobian(loop->hybrid_domain(section_domain), q);
     const Eigen::MatrixXd Jp = loop->plant().point_jacobian(point, q);
     const Eigen::LDLT<Eigen::MatrixXd> Dl(D);
     const Eigen::VectorXd free = Dl.solve(Jp.transpose() * pert.impulse);

@@ -328,16 +328,15 @@ Eigen::MatrixXd scaled_null_space(const std::vector<Eigen::RowVectorXd>& rows, c
 Eigen::MatrixXd consistent_directions(const GaitNlp& nlp, const Eigen::VectorXd& x, const Eigen::VectorXd& scale) {
   const hzd::HybridPlant& plant = nlp.closed_loop().plant();
   const int n = plant.num_coordinates();
-  const hzd::PlantDomain& domain = plant.domains().at(static_cast<size_t>(nlp.phases().at(0).hybrid_domain));
+  const int hybrid = nlp.phases().at(0).hybrid_domain;
+  const hzd::PlantDomain& domain = plant.domains().at(static_cast<size_t>(hybrid));
   const Eigen::VectorXd q = x.head(n);
+  const Eigen::MatrixXd held = plant.constraint_jacobian(hybrid, q);
   std::vector<Eigen::RowVectorXd> position_rows, velocity_rows;
-  for (const hzd::PlantConstraint& c : domain.constraints) {
-    if (c.kind == hzd::PlantConstraint::Kind::coordinate) {
-      position_rows.push_back(Eigen::RowVectorXd::Unit(n, c.coordinate));
-      velocity_rows.push_back(Eigen::RowVectorXd::Unit(n, c.coordinate));
-    } else {
-      velocity_rows.push_back(plant.point_jacobian(plant.description().point_index(c.point), q).row(c.axis));
-    }
+  for (size_t i = 0; i < domain.constraints.size(); ++i) {
+    const Eigen::RowVectorXd row = held.row(static_cast<Eigen::Index>(i));
+    if (domain.constraints[i].kind == hzd::PlantConstraint::Kind::coordinate) position_rows.push_back(row);
+    velocity_rows.push_back(row);
   }
   // A combination within a few difference steps of a robot-file limit is held too: that is a hard
   // stop (MABEL's B-spring pulley, 3e-7 rad off its stop at touchdown), where the dynamics have a

@@ -28,11 +28,7 @@ using Vector = Eigen::Matrix<S, Eigen::Dynamic, 1>;
 template <class S>
 using Matrix = Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>;
 
-double value_of(double x) { return x; }
-template <class S>
-double value_of(const S& x) {
-  return x.value();
-}
+using control::detail::value_of;
 
 // Products written out so that every intermediate of an AD scalar is materialised (constants with
 // empty derivative vectors then combine with full ones; see gait/control/bezier.hpp).
@@ -55,16 +51,7 @@ Vector<S> product(const Matrix<S>& A, const Vector<S>& b) {
   const Matrix<S> B = b;
   return product(A, B).col(0);
 }
-template <class S>
-S dot(const Eigen::VectorXd& c, const Vector<S>& v) {
-  S sum = S(c[0] * v[0]);
-  for (Eigen::Index k = 1; k < c.size(); ++k)
-    if (c[k] != 0.0) {
-      const S term = S(c[k] * v[k]);
-      sum = S(sum + term);
-    }
-  return sum;
-}
+using hzd::detail::dot;
 
 // What the dynamics give at one node: θ̈ = κ₁ θ̇² + κ₂, u = u₀ + θ̇² u₂, λ = λ₀ + θ̇² λ₂.
 template <class S>
@@ -86,8 +73,7 @@ struct Node {
 struct ZeroDynamicsNlp::Impl {
   std::shared_ptr<const hzd::ClosedLoop> cl;
   std::unique_ptr<GaitNlp> nlp;
-  OptimisationDescription description;
-  double speed = 0.0;
+  // The design (description, target speed, scales, cost weight) is the judge's: nlp->description().
   int intervals = 24;
   int domain = 0, hybrid = 0, guard = 0;
   int n = 0, p = 0, m = 0, M = 0, num_alpha = 0, num_variables = 0, num_local = 0;
@@ -149,17 +135,10 @@ struct ZeroDynamicsNlp::Impl {
 
   // K = [H; cᵀ; constraint rows]: the Jacobian of the surface equations in q.
   Eigen::MatrixXd surface_jacobian(const Eigen::VectorXd& q) const {
-    Eigen::MatrixXd K = Eigen::MatrixXd::Zero(n, n);
+    Eigen::MatrixXd K(n, n);
     K.topRows(p) = structure.output_matrix;
     K.row(p) = structure.phase_gradient.transpose();
-    for (size_t r = 0; r < constraints.size(); ++r) {
-      const auto& c = constraints[r];
-      const Eigen::Index row = p + 1 + static_cast<Eigen::Index>(r);
-      if (c.kind == hzd::PlantConstraint::Kind::point)
-        K.row(row) = cl->plant().point_jacobian(constraint_points[r], q).row(c.axis);
-      else
-        K(row, c.coordinate) = 1.0;
-    }
+    K.bottomRows(n - p - 1) = cl->plant().constraint_jacobian(hybrid, q);
     return K;
   }
 
@@ -463,13 +442,15 @@ struct ZeroDynamicsNlp::Impl {
     const S rate_plus = dot(structure.phase_gradient, dq_plus);
     const S step_length = x_plus[layout.memory_step_length];
 
+    const OptimisationDescription& design = nlp->description();
     S distance = step_length;
-    if (description.constraints.speed) distance = S(speed * step_time);  // as GaitNlp: finite where ℓ → 0
-    switch (description.cost.kind) {
+    // As GaitNlp: with the speed constrained, v T replaces ℓ (equal on the feasible set, finite where ℓ → 0).
+    if (design.constraints.speed) distance = S(nlp->target_speed() * step_time);
+    switch (design.cost.kind) {
       case CostKind::energy_per_distance: cost = S(effort / distance); break;
       case CostKind::torque_squared: cost = weighted_effort; break;
       case CostKind::cost_of_transport:
-        cost = S((description.cost.loss_coefficient / scales.weight) * S(effort / distance));
+        cost = S((design.cost.loss_coefficient / scales.weight) * S(effort / distance));
         break;
     }
 
@@ -499,7 +480,7 @@ struct ZeroDynamicsNlp::Impl {
       const auto position = plant.point_position(guard_point, last.q);
       rows[o] = S(position[guard_axis] - guard_threshold);
       Vector<S> dq_minus = x_minus.segment(n, n);
-      const auto velocity = plant_velocity(guard_point, last.q, dq_minus);
+      const auto velocity = plant.point_velocity(guard_point, last.q, dq_minus);
       rows[o + 1] = S(static_cast<double>(guard_direction) * velocity[guard_axis]);
     }
     if (const int o = group("periodicity"); o >= 0) rows[o] = S(zeta_plus - S(0.5 * S(rate_plus * rate_plus)));
@@ -576,14 +557,6 @@ struct ZeroDynamicsNlp::Impl {
       report->x_plus.resize(x_plus.size());
       for (Eigen::Index i = 0; i < x_plus.size(); ++i) report->x_plus[i] = value_of(x_plus[i]);
     }
-  }
-
-  Eigen::Matrix<double, 2, 1> plant_velocity(int point, const Vector<double>& q, const Vector<double>& dq) const {
-    return cl->plant().point_velocity(point, q, dq);
-  }
-  Eigen::Matrix<GlobalScalar, 2, 1> plant_velocity(int point, const Vector<GlobalScalar>& q,
-                                                   const Vector<GlobalScalar>& dq) const {
-    return cl->plant().point_velocity(point, q, dq);
   }
 
   Eigen::VectorXd base_q_guess;
@@ -695,9 +668,8 @@ ZeroDynamicsNlp::ZeroDynamicsNlp(std::shared_ptr<const hzd::ClosedLoop> closed_l
     : impl_(std::make_unique<Impl>()) {
   Impl& I = *impl_;
   I.cl = closed_loop;
-  I.nlp = std::make_unique<GaitNlp>(closed_loop, description, target_speed, initial);
-  I.description = std::move(description);
-  I.speed = target_speed;
+  I.nlp = std::make_unique<GaitNlp>(closed_loop, std::move(description), target_speed, initial);
+  const OptimisationDescription& design = I.nlp->description();
   if (intervals < 2) throw ConfigError("zero dynamics: at least 2 Chebyshev intervals are needed");
   I.intervals = intervals;
   const auto& cl = *I.cl;
@@ -732,9 +704,9 @@ ZeroDynamicsNlp::ZeroDynamicsNlp(std::shared_ptr<const hzd::ClosedLoop> closed_l
     throw ConfigError(what + " needs one degree of underactuation: outputs + phase + constraints = coordinates");
   I.num_local = 1 + 3 * I.p;
   if (I.num_local > hzd::kMaxPlantDirections) throw ConfigError(what + ": too many outputs");
-  if (!I.description.constraints.domain_fractions.empty() || !I.description.constraints.end_bounds.empty())
+  if (!design.constraints.domain_fractions.empty() || !design.constraints.end_bounds.empty())
     throw ConfigError(what + " has no domain fractions or end bounds (one domain)");
-  I.s_end = I.description.constraints.phase_end;
+  I.s_end = design.constraints.phase_end;
 
   I.constraints = pd.constraints;
   for (size_t r = 0; r < pd.constraints.size(); ++r) {
@@ -787,7 +759,7 @@ ZeroDynamicsNlp::ZeroDynamicsNlp(std::shared_ptr<const hzd::ClosedLoop> closed_l
   }
 
   // Rows, in groups.
-  const auto& cs = I.description.constraints;
+  const auto& cs = design.constraints;
   std::vector<double> lower, upper, scaling;
   auto add_group = [&](const std::string& name, int size, double lo, double up, double scale) {
     I.groups.push_back({name, static_cast<int>(lower.size()), size});
@@ -851,12 +823,12 @@ ZeroDynamicsNlp::ZeroDynamicsNlp(std::shared_ptr<const hzd::ClosedLoop> closed_l
     if (index >= I.theta_offset && index < I.theta_offset + 2) return I.num_alpha + index - I.theta_offset;
     return -1;
   };
-  for (const auto& b : I.description.variables.bounds)
+  for (const auto& b : design.variables.bounds)
     if (const int v = variable_of_parameter(b.index); v >= 0) {
       lo[v] = std::max(lo[v], b.lower);
       up[v] = std::min(up[v], b.upper);
     }
-  for (int index : I.description.variables.fixed_indices)
+  for (int index : design.variables.fixed_indices)
     if (const int v = variable_of_parameter(index); v >= 0) lo[v] = up[v] = w0[v];
   const std::string alpha_set = "alpha." + dc.domain, theta_set = "theta." + dc.domain;
   I.problem.add_variable_set(opt::VariableSet(alpha_set, w0.head(I.num_alpha), lo.head(I.num_alpha), up.head(I.num_alpha)));
@@ -867,7 +839,7 @@ ZeroDynamicsNlp::ZeroDynamicsNlp(std::shared_ptr<const hzd::ClosedLoop> closed_l
   const std::vector<std::string> sets = {alpha_set, theta_set, "zeta_plus"};
   for (const auto& g : I.groups)
     I.problem.add_constraint_set(std::make_shared<Impl::Constraint>(I, g.name, g.offset, g.size, sets));
-  I.problem.add_cost_term(std::make_shared<Impl::Cost>(I, to_string(I.description.cost.kind), I.nlp->cost_weight(), sets));
+  I.problem.add_cost_term(std::make_shared<Impl::Cost>(I, to_string(design.cost.kind), I.nlp->cost_weight(), sets));
 }
 
 ZeroDynamicsNlp::~ZeroDynamicsNlp() = default;

@@ -16,6 +16,28 @@ int HybridPlant::domain_index(const std::string& name) const {
   return -1;
 }
 
+Eigen::MatrixXd HybridPlant::constraint_jacobian(int domain, const Vector<double>& q) const {
+  const auto& constraints = domains().at(static_cast<size_t>(domain)).constraints;
+  const int n = num_coordinates();
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(constraints.size()), n);
+  // A point is usually held in x and in z: one point Jacobian serves both rows.
+  int last_point = -1;
+  Eigen::Matrix<double, 2, Eigen::Dynamic> point_rows;
+  for (size_t i = 0; i < constraints.size(); ++i) {
+    const auto& c = constraints[i];
+    const auto row = static_cast<Eigen::Index>(i);
+    if (c.kind == PlantConstraint::Kind::coordinate) {
+      J(row, c.coordinate) = 1.0;
+      continue;
+    }
+    const int point = description().point_index(c.point);
+    if (point != last_point) point_rows = point_jacobian(point, q);
+    last_point = point;
+    J.row(row) = point_rows.row(c.axis);
+  }
+  return J;
+}
+
 std::optional<int> StateLayout::find(const std::string& name) const {
   for (size_t i = 0; i < names.size(); ++i)
     if (names[i] == name) return static_cast<int>(i);
@@ -1065,15 +1087,7 @@ Eigen::VectorXd ClosedLoop::with_consistent_velocity(int domain, const Eigen::Ve
   const auto& pd = I.plant->domains()[static_cast<size_t>(I.domains[static_cast<size_t>(domain)].hybrid)];
   const int c = static_cast<int>(pd.constraints.size());
   if (c == 0) return x;
-  const Eigen::VectorXd q = x.head(n);
-  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(c, n);
-  for (int i = 0; i < c; ++i) {
-    const auto& pc = pd.constraints[static_cast<size_t>(i)];
-    if (pc.kind == PlantConstraint::Kind::point)
-      J.row(i) = I.plant->point_jacobian(I.plant->description().point_index(pc.point), q).row(pc.axis);
-    else
-      J(i, pc.coordinate) = 1.0;
-  }
+  const Eigen::MatrixXd J = I.plant->constraint_jacobian(I.domains[static_cast<size_t>(domain)].hybrid, x.head(n));
   Eigen::VectorXd out = x;
   const Eigen::VectorXd dq = x.segment(n, n);
   out.segment(n, n) = dq - J.transpose() * (J * J.transpose()).ldlt().solve(J * dq);
@@ -1150,15 +1164,12 @@ Eigen::VectorXd ClosedLoop::state_on_zero_dynamics(int domain, const Eigen::Vect
     r[po] = e.theta - theta;
     J.row(po) = hd.structure.phase_gradient.transpose();
     int row = po + 1;
+    J.middleRows(row, static_cast<Eigen::Index>(pd.constraints.size())) = I.plant->constraint_jacobian(h, q);
     for (const auto& c : pd.constraints) {
-      if (c.kind == PlantConstraint::Kind::point) {
-        const int point = robot.point_index(c.point);
-        r[row] = I.plant->point_position(point, Vector<double>(q))[c.axis];
-        J.row(row) = I.plant->point_jacobian(point, q).row(c.axis);
-      } else {
+      if (c.kind == PlantConstraint::Kind::point)
+        r[row] = I.plant->point_position(robot.point_index(c.point), Vector<double>(q))[c.axis];
+      else
         r[row] = q[c.coordinate] - c.value;
-        J(row, c.coordinate) = 1.0;
-      }
       ++row;
     }
     for (int k = 0; k < nf; ++k) {

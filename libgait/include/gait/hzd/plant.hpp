@@ -101,6 +101,9 @@ class HybridPlant {
   int num_actuators() const { return static_cast<int>(description().actuators.size()); }
   /// Domain index by name, −1 if unknown.
   int domain_index(const std::string& name) const;
+  /// Jacobian of the holonomic constraints of `domain` at q (constraints × n, rows in the order of
+  /// λ): a held point's row of point_jacobian, a held coordinate's unit row.
+  Eigen::MatrixXd constraint_jacobian(int domain, const Vector<double>& q) const;
 };
 
 }  // namespace gait::hzd
