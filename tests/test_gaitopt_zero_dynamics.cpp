@@ -101,31 +101,28 @@ TEST(ZeroDynamics, StepAgreesWithTheClosedLoopSimulationOfIt) {
   for (size_t c = 0; c < held.size(); ++c)
     if (held[c].kind == hzd::PlantConstraint::Kind::point && held[c].axis == 1) normal = static_cast<int>(c);
   ASSERT_GE(normal, 0);
-  Eigen::VectorXd u_node(step.s.size()), normal_node(step.s.size());
+  const Eigen::VectorXd normal_node = step.lambda.row(normal).transpose();
   int compared = 0;
   double worst_zeta = 0.0, worst_time = 0.0, worst_u = 0.0, worst_force = 0.0;
-  for (int i = 0; i < step.u.rows(); ++i) {
-    for (const auto& segment : run.simulation.segments) {
-      const auto X = segment.states();
-      for (Eigen::Index k = 0; k < segment.size(); ++k) {
-        const Eigen::VectorXd x = X.col(k);
-        const double s = (structure.phase_gradient.dot(x.head(n)) + structure.phase_offset - theta_plus) / span;
-        if (s < 0.0 || s > s_end) continue;
-        const hzd::ClosedLoopEvaluation e = cl.evaluate(phase.domain, x, gait.parameters);
-        const double rate = structure.phase_gradient.dot(x.segment(n, n));
-        u_node = step.u.row(i).transpose();
-        const double u = numerics::chebyshev_interpolate(u_node, s_end, s);
+  for (const auto& segment : run.simulation.segments) {
+    const auto X = segment.states();
+    for (Eigen::Index k = 0; k < segment.size(); ++k) {
+      const Eigen::VectorXd x = X.col(k);
+      const double s = (structure.phase_gradient.dot(x.head(n)) + structure.phase_offset - theta_plus) / span;
+      if (s < 0.0 || s > s_end) continue;
+      ++compared;
+      const hzd::ClosedLoopEvaluation e = cl.evaluate(phase.domain, x, gait.parameters);
+      for (Eigen::Index i = 0; i < step.u.rows(); ++i) {
+        const double u = numerics::chebyshev_interpolate(step.u.row(i).transpose(), s_end, s);
         worst_u = std::max(worst_u, std::abs(e.u_domain[i] - u) / 50.0);
-        if (i > 0) continue;
-        ++compared;
-        const double zeta = numerics::chebyshev_interpolate(step.zeta, s_end, s);
-        worst_zeta = std::max(worst_zeta, std::abs(0.5 * rate * rate - zeta) / zeta);
-        const double t = numerics::chebyshev_interpolate(step.time, s_end, s);
-        worst_time = std::max(worst_time, std::abs(segment.time[static_cast<size_t>(k)] - t));
-        normal_node = step.lambda.row(normal).transpose();
-        const double force = numerics::chebyshev_interpolate(normal_node, s_end, s);
-        worst_force = std::max(worst_force, std::abs(e.lambda[normal] - force));
       }
+      const double rate = structure.phase_gradient.dot(x.segment(n, n));
+      const double zeta = numerics::chebyshev_interpolate(step.zeta, s_end, s);
+      worst_zeta = std::max(worst_zeta, std::abs(0.5 * rate * rate - zeta) / zeta);
+      const double t = numerics::chebyshev_interpolate(step.time, s_end, s);
+      worst_time = std::max(worst_time, std::abs(segment.time[static_cast<size_t>(k)] - t));
+      const double force = numerics::chebyshev_interpolate(normal_node, s_end, s);
+      worst_force = std::max(worst_force, std::abs(e.lambda[normal] - force));
     }
   }
   EXPECT_GT(compared, 50);
