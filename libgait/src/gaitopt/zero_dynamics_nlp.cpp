@@ -20,8 +20,9 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // Derivatives of a node in its own few inputs (θ, h_d, h_d'/span, h_d''/span²): stack vectors.
 using LocalScalar = hzd::ADPlantScalar;
-// Derivatives in the decision variables.
-using GlobalScalar = hzd::ADScalar;
+// Derivatives in the decision variables: on the stack while they fit (RABBIT: 27), else on the heap.
+using StackScalar = hzd::ADLoopScalar;
+using HeapScalar = hzd::ADScalar;
 
 template <class S>
 using Vector = Eigen::Matrix<S, Eigen::Dynamic, 1>;
@@ -52,6 +53,34 @@ Vector<S> product(const Matrix<S>& A, const Vector<S>& b) {
   return product(A, B).col(0);
 }
 using hzd::detail::dot;
+
+// The derivative vector of x with `size` entries (an empty one is zero).
+template <class S>
+Eigen::VectorXd gradient_of(const S& x, Eigen::Index size) {
+  if (x.derivatives().size() == 0) return Eigen::VectorXd::Zero(size);
+  return x.derivatives();
+}
+
+// x with its derivative vector extended by zeros to `size` directions: the robot's dynamics are
+// differentiated only in the inputs they read (q: θ and h; q̇: also h'), then joined with the rest.
+LocalScalar widened(const LocalScalar& x, Eigen::Index size) {
+  LocalScalar out(x.value(), LocalScalar::DerType::Zero(size));
+  const Eigen::Index k = x.derivatives().size();
+  if (k > 0) out.derivatives().head(k) = x.derivatives();
+  return out;
+}
+void widen(Vector<LocalScalar>& v, Eigen::Index size) {
+  for (Eigen::Index i = 0; i < v.size(); ++i) v[i] = widened(v[i], size);
+}
+void widen(Matrix<LocalScalar>& A, Eigen::Index size) {
+  for (Eigen::Index i = 0; i < A.size(); ++i) A(i) = widened(A(i), size);
+}
+void widen(hzd::AffineDynamics<LocalScalar>& d, Eigen::Index size) {
+  widen(d.ddq_drift, size);
+  widen(d.ddq_input, size);
+  widen(d.lambda_drift, size);
+  widen(d.lambda_input, size);
+}
 
 // What the dynamics give at one node: θ̈ = κ₁ θ̇² + κ₂, u = u₀ + θ̇² u₂, λ = λ₀ + θ̇² λ₂.
 template <class S>
@@ -142,15 +171,16 @@ struct ZeroDynamicsNlp::Impl {
     return K;
   }
 
+  // The constrained dynamics at rest (q̇ = 0) and at unit phase rate.
+  void plant_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& dq, hzd::AffineDynamics<double>& at_rest,
+                      hzd::AffineDynamics<double>& at_unit_rate) const {
+    cl->plant().dynamics(hybrid, q, Eigen::VectorXd::Zero(n), at_rest);
+    cl->plant().dynamics(hybrid, q, dq, at_unit_rate);
+  }
+
   template <class T>
-  NodeDynamics<T> dynamics_at(const Vector<T>& q, const Vector<T>& dq, const Vector<T>& h1,
-                              const Vector<T>& h2) const {
-    const auto& plant = cl->plant();
-    hzd::AffineDynamics<T> at_rest, at_unit_rate;
-    Vector<T> zero(n);
-    for (int k = 0; k < n; ++k) zero[k] = T(dq[k] * 0.0);
-    plant.dynamics(hybrid, q, zero, at_rest);
-    plant.dynamics(hybrid, q, dq, at_unit_rate);
+  NodeDynamics<T> dynamics_at(const hzd::AffineDynamics<T>& at_rest, const hzd::AffineDynamics<T>& at_unit_rate,
+                              const Vector<T>& h1, const Vector<T>& h2) const {
     // ÿ = J_y q̈ + v with J_y = H − h_d' cᵀ/span and v = −h_d'' ṡ² (= −h2 at θ̇ = 1).
     Matrix<T> Jy(p, n);
     for (int i = 0; i < p; ++i)
@@ -213,24 +243,28 @@ struct ZeroDynamicsNlp::Impl {
     configuration(params, theta_plus + nodes[j] * span, guess, q, dq);
     node.q = q;
     node.dq = dq;
-    node.dynamics = dynamics_at<double>(q, dq, h1, h2);
+    hzd::AffineDynamics<double> at_rest, at_unit_rate;
+    plant_dynamics(q, dq, at_rest, at_unit_rate);
+    node.dynamics = dynamics_at<double>(at_rest, at_unit_rate, h1, h2);
     return node;
   }
 
   // The node with derivatives in the decision variables: automatic differentiation in the node's
   // own inputs, then the chain rule through ∂(inputs)/∂w.
-  Node<GlobalScalar> node_derivatives(const Eigen::VectorXd& w, const Eigen::VectorXd& params, int j,
-                                      Eigen::VectorXd& guess) const {
+  template <class G>
+  Node<G> node_derivatives(const Eigen::VectorXd& w, const Eigen::VectorXd& params, int j,
+                           Eigen::VectorXd& guess) const {
     Eigen::VectorXd h, h1, h2;
     node_curve(w, j, h, h1, h2);
     const double theta_plus = w[num_alpha], span = w[num_alpha + 1] - theta_plus;
     Eigen::VectorXd q, dq;
     configuration(params, theta_plus + nodes[j] * span, guess, q, dq);
     const int L = num_local;
-    const int G = num_variables;
+    // q reads θ and h (the first Lq inputs), q̇ also h' (the first Lqd).
+    const int Lq = 1 + p, Lqd = 1 + 2 * p;
 
     // Local inputs: θ (0), h (1..p), h1 (1+p..2p), h2 (1+2p..3p). Their derivatives in w:
-    Eigen::MatrixXd local_to_global = Eigen::MatrixXd::Zero(L, G);
+    Eigen::MatrixXd local_to_global = Eigen::MatrixXd::Zero(L, num_variables);
     local_to_global(0, num_alpha) = 1.0 - nodes[j];
     local_to_global(0, num_alpha + 1) = nodes[j];
     for (int i = 0; i < p; ++i) {
@@ -255,50 +289,59 @@ struct ZeroDynamicsNlp::Impl {
     const Eigen::MatrixXd q_local = K.solve(rhs);
     rhs.setZero();
     for (int i = 0; i < p; ++i) rhs(i, 1 + p + i) = 1.0;
+    // q along θ and h only: the rest-state dynamics and the held points' velocities read no more.
+    Vector<LocalScalar> q_l(n), zero_l(n);
+    for (int k = 0; k < n; ++k) {
+      q_l[k] = LocalScalar(q[k], q_local.row(k).head(Lq).transpose());
+      zero_l[k] = LocalScalar(0.0, LocalScalar::DerType::Zero(Lq));
+    }
     {
-      // q depends on the first 1 + p inputs only (θ and h): differentiate the held points'
-      // velocities along those.
-      const int Lq = 1 + p;
-      Vector<GlobalScalar> q_ad(n), dq_ad(n);
-      for (int k = 0; k < n; ++k) {
-        q_ad[k] = GlobalScalar(q[k], q_local.row(k).head(Lq).transpose());
-        dq_ad[k] = GlobalScalar(dq[k], Eigen::VectorXd::Zero(Lq));
-      }
+      // ∂(J(q) q̇)/∂q along the inputs, q̇ held.
+      Vector<LocalScalar> dq_held(n);
+      for (int k = 0; k < n; ++k) dq_held[k] = LocalScalar(dq[k], LocalScalar::DerType::Zero(Lq));
       int last_point = -1;
-      Eigen::Matrix<GlobalScalar, 2, 1> v;
+      Eigen::Matrix<LocalScalar, 2, 1> v;
       for (size_t r = 0; r < constraints.size(); ++r) {
         if (constraints[r].kind != hzd::PlantConstraint::Kind::point) continue;
-        if (constraint_points[r] != last_point) v = cl->plant().point_velocity(constraint_points[r], q_ad, dq_ad);
+        if (constraint_points[r] != last_point) v = cl->plant().point_velocity(constraint_points[r], q_l, dq_held);
         last_point = constraint_points[r];
-        const Eigen::VectorXd d = hzd::ad_gradient(v[constraints[r].axis], Lq);
+        const Eigen::VectorXd d = gradient_of(v[constraints[r].axis], Lq);
         rhs.row(p + 1 + static_cast<Eigen::Index>(r)).head(Lq) = -d.transpose();
       }
     }
     const Eigen::MatrixXd dq_local = K.solve(rhs);
 
-    Vector<LocalScalar> q_l(n), dq_l(n), h1_l(p), h2_l(p);
-    for (int k = 0; k < n; ++k) {
-      q_l[k] = LocalScalar(q[k], q_local.row(k).transpose());
-      dq_l[k] = LocalScalar(dq[k], dq_local.row(k).transpose());
+    hzd::AffineDynamics<LocalScalar> at_rest, at_unit_rate;
+    cl->plant().dynamics(hybrid, q_l, zero_l, at_rest);
+    widen(at_rest, L);
+    {
+      Vector<LocalScalar> q_u(n), dq_u(n);
+      for (int k = 0; k < n; ++k) {
+        q_u[k] = LocalScalar(q[k], q_local.row(k).head(Lqd).transpose());
+        dq_u[k] = LocalScalar(dq[k], dq_local.row(k).head(Lqd).transpose());
+      }
+      cl->plant().dynamics(hybrid, q_u, dq_u, at_unit_rate);
+      widen(at_unit_rate, L);
     }
+    Vector<LocalScalar> dq_l(n), h1_l(p), h2_l(p);
+    for (int k = 0; k < n; ++k) dq_l[k] = LocalScalar(dq[k], dq_local.row(k).transpose());
+    widen(q_l, L);
     for (int i = 0; i < p; ++i) {
       h1_l[i] = LocalScalar(h1[i], L, 1 + p + i);
       h2_l[i] = LocalScalar(h2[i], L, 1 + 2 * p + i);
     }
-    const NodeDynamics<LocalScalar> local = dynamics_at<LocalScalar>(q_l, dq_l, h1_l, h2_l);
+    const NodeDynamics<LocalScalar> local = dynamics_at<LocalScalar>(at_rest, at_unit_rate, h1_l, h2_l);
 
     const Eigen::MatrixXd global_from_local = local_to_global.transpose();
     auto lift = [&](const LocalScalar& x) {
-      Eigen::VectorXd d = Eigen::VectorXd::Zero(L);
-      if (x.derivatives().size() != 0) d = x.derivatives();
-      return GlobalScalar(x.value(), global_from_local * d);
+      return G(x.value(), typename G::DerType(global_from_local * gradient_of(x, L)));
     };
     auto lift_vector = [&](const Vector<LocalScalar>& x) {
-      Vector<GlobalScalar> out(x.size());
+      Vector<G> out(x.size());
       for (Eigen::Index i = 0; i < x.size(); ++i) out[i] = lift(x[i]);
       return out;
     };
-    Node<GlobalScalar> node;
+    Node<G> node;
     node.q = lift_vector(q_l);
     node.dq = lift_vector(dq_l);
     node.dynamics.kappa1 = lift(local.kappa1);
@@ -310,19 +353,20 @@ struct ZeroDynamicsNlp::Impl {
     return node;
   }
 
-  // The post-impact closed-loop state of x⁻ (re-origin included), with derivatives for GlobalScalar.
+  // The post-impact closed-loop state of x⁻ (re-origin included), with derivatives for the AD scalars.
   Vector<double> reset_of(const Vector<double>& x_minus, const Eigen::VectorXd& params) const {
     Eigen::VectorXd x_plus;
     cl->reset(domain, guard, x_minus, params, x_plus);
     return x_plus;
   }
-  Vector<GlobalScalar> reset_of(const Vector<GlobalScalar>& x_minus, const Eigen::VectorXd& params) const {
+  template <class G>
+  Vector<G> reset_of(const Vector<G>& x_minus, const Eigen::VectorXd& params) const {
     const Eigen::Index N = x_minus.size();
     Eigen::VectorXd value(N);
     Eigen::MatrixXd d_minus(N, num_variables);
     for (Eigen::Index i = 0; i < N; ++i) {
       value[i] = x_minus[i].value();
-      d_minus.row(i) = hzd::ad_gradient(x_minus[i], num_variables).transpose();
+      d_minus.row(i) = gradient_of(x_minus[i], num_variables).transpose();
     }
     Eigen::VectorXd x_plus;
     cl->reset(domain, guard, value, params, x_plus);
@@ -332,8 +376,9 @@ struct ZeroDynamicsNlp::Impl {
     // The parameters in w: α and θ± (the reset's correction memory may read them).
     d_plus.leftCols(num_alpha) += dp.middleCols(alpha_offset, num_alpha);
     d_plus.middleCols(num_alpha, 2) += dp.middleCols(theta_offset, 2);
-    Vector<GlobalScalar> out(x_plus.size());
-    for (Eigen::Index i = 0; i < x_plus.size(); ++i) out[i] = GlobalScalar(x_plus[i], d_plus.row(i).transpose());
+    Vector<G> out(x_plus.size());
+    for (Eigen::Index i = 0; i < x_plus.size(); ++i)
+      out[i] = G(x_plus[i], typename G::DerType(d_plus.row(i).transpose()));
     return out;
   }
 
@@ -342,10 +387,10 @@ struct ZeroDynamicsNlp::Impl {
     if constexpr (std::is_same_v<S, double>)
       return value;
     else
-      return S(value, Eigen::VectorXd::Zero(num_variables));
+      return S(value, S::DerType::Zero(num_variables));
   }
 
-  // The whole step in scalar S (double: values; GlobalScalar: values and derivatives in w).
+  // The whole step in scalar S (double: values; StackScalar or HeapScalar: values and derivatives in w).
   template <class S>
   void compute(const Eigen::VectorXd& w, Vector<S>& rows, S& cost, ZeroDynamicsStep* report) const {
     using std::exp;
@@ -359,7 +404,7 @@ struct ZeroDynamicsNlp::Impl {
       if constexpr (std::is_same_v<S, double>)
         node[static_cast<size_t>(j)] = node_values(w, params, j, guess);
       else
-        node[static_cast<size_t>(j)] = node_derivatives(w, params, j, guess);
+        node[static_cast<size_t>(j)] = node_derivatives<S>(w, params, j, guess);
     }
     Vector<S> wv(num_variables);
     for (int k = 0; k < num_variables; ++k) {
@@ -561,6 +606,21 @@ struct ZeroDynamicsNlp::Impl {
 
   Eigen::VectorXd base_q_guess;
 
+  template <class G>
+  void derivatives(const Eigen::VectorXd& w, Cache& c) const {
+    Vector<G> rows;
+    G cost;
+    compute(w, rows, cost, nullptr);
+    c.rows.resize(num_rows);
+    c.rows_jacobian.resize(num_rows, num_variables);
+    for (int r = 0; r < num_rows; ++r) {
+      c.rows[r] = rows[r].value();
+      c.rows_jacobian.row(r) = gradient_of(rows[r], num_variables).transpose();
+    }
+    c.cost = cost.value();
+    c.cost_gradient = gradient_of(cost, num_variables).transpose();
+  }
+
   const Cache& evaluate(const Eigen::VectorXd& w, bool jacobians) const {
     if (cache.has_values && cache.w.size() == w.size() && cache.w == w && (!jacobians || cache.has_jacobians))
       return cache;
@@ -570,18 +630,10 @@ struct ZeroDynamicsNlp::Impl {
     c.has_values = true;
     c.has_jacobians = jacobians;
     try {
-      if (jacobians) {
-        Vector<GlobalScalar> rows;
-        GlobalScalar cost;
-        compute(w, rows, cost, nullptr);
-        c.rows.resize(num_rows);
-        c.rows_jacobian.resize(num_rows, num_variables);
-        for (int r = 0; r < num_rows; ++r) {
-          c.rows[r] = rows[r].value();
-          c.rows_jacobian.row(r) = hzd::ad_gradient(rows[r], num_variables).transpose();
-        }
-        c.cost = cost.value();
-        c.cost_gradient = hzd::ad_gradient(cost, num_variables).transpose();
+      if (jacobians && num_variables <= hzd::kMaxLoopDirections) {
+        derivatives<StackScalar>(w, c);
+      } else if (jacobians) {
+        derivatives<HeapScalar>(w, c);
       } else {
         Vector<double> rows;
         double cost = 0.0;

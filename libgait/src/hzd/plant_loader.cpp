@@ -1,6 +1,7 @@
 // The HybridPlant of a robot file: gait::hybrid::HybridModel behind the closed loop's interface.
 #include <memory>
 #include <mutex>
+#include <type_traits>
 #include <vector>
 
 #include "gait/hybrid/hybrid_model.hpp"
@@ -147,30 +148,31 @@ class HybridModelPlant final : public HybridPlant {
     reset_t(domain, guard, *lease, q, dq, q_plus, dq_plus);
   }
   Eigen::Matrix<double, 2, 1> point_position(int point, const Vector<double>& q) const override {
-    auto lease = double_pool_.take();
-    const robot::Vector3<double> p = robot::point_position<double>(model_.robot(), (*lease).robot, q, point);
-    return {p[0], p[2]};
+    return position_t(double_pool_, point, q);
   }
   Eigen::Matrix<ADScalar, 2, 1> point_position(int point, const Vector<ADScalar>& q) const override {
-    auto lease = ad_pool_.take(derivative_size(q));
-    const robot::Vector3<ADScalar> p = robot::point_position<ADScalar>(model_.robot(), (*lease).robot, q, point);
-    return {p[0], p[2]};
+    return position_t(ad_pool_, point, q);
+  }
+  Eigen::Matrix<ADPlantScalar, 2, 1> point_position(int point, const Vector<ADPlantScalar>& q) const override {
+    return position_t(ad_plant_pool_, point, q);
   }
   Eigen::Matrix<ADLoopScalar, 2, 1> point_position(int point, const Vector<ADLoopScalar>& q) const override {
-    auto lease = ad_loop_pool_.take(derivative_size(q));
-    const robot::Vector3<ADLoopScalar> p = robot::point_position<ADLoopScalar>(model_.robot(), (*lease).robot, q, point);
-    return {p[0], p[2]};
+    return position_t(ad_loop_pool_, point, q);
   }
   Eigen::Matrix<double, 2, 1> point_velocity(int point, const Vector<double>& q, const Vector<double>& dq) const override {
-    auto lease = double_pool_.take();
-    const robot::Vector3<double> v = robot::point_velocity<double>(model_.robot(), (*lease).robot, q, dq, point);
-    return {v[0], v[2]};
+    return velocity_t(double_pool_, point, q, dq);
   }
   Eigen::Matrix<ADScalar, 2, 1> point_velocity(int point, const Vector<ADScalar>& q,
                                                const Vector<ADScalar>& dq) const override {
-    auto lease = ad_pool_.take(derivative_size(q));
-    const robot::Vector3<ADScalar> v = robot::point_velocity<ADScalar>(model_.robot(), (*lease).robot, q, dq, point);
-    return {v[0], v[2]};
+    return velocity_t(ad_pool_, point, q, dq);
+  }
+  Eigen::Matrix<ADPlantScalar, 2, 1> point_velocity(int point, const Vector<ADPlantScalar>& q,
+                                                    const Vector<ADPlantScalar>& dq) const override {
+    return velocity_t(ad_plant_pool_, point, q, dq);
+  }
+  Eigen::Matrix<ADLoopScalar, 2, 1> point_velocity(int point, const Vector<ADLoopScalar>& q,
+                                                   const Vector<ADLoopScalar>& dq) const override {
+    return velocity_t(ad_loop_pool_, point, q, dq);
   }
   Eigen::Matrix<double, 2, Eigen::Dynamic> point_jacobian(int point, const Vector<double>& q) const override {
     auto lease = double_pool_.take();
@@ -180,6 +182,27 @@ class HybridModelPlant final : public HybridPlant {
   }
 
  private:
+  template <class S>
+  static Eigen::Index derivative_size_of(const Vector<S>& q) {
+    if constexpr (std::is_same_v<S, double>)
+      return 0;
+    else
+      return derivative_size(q);
+  }
+  template <class S>
+  Eigen::Matrix<S, 2, 1> position_t(WorkspacePool<hybrid::HybridData<S>>& pool, int point, const Vector<S>& q) const {
+    auto lease = pool.take(derivative_size_of(q));
+    const robot::Vector3<S> p = robot::point_position<S>(model_.robot(), (*lease).robot, q, point);
+    return {p[0], p[2]};
+  }
+  template <class S>
+  Eigen::Matrix<S, 2, 1> velocity_t(WorkspacePool<hybrid::HybridData<S>>& pool, int point, const Vector<S>& q,
+                                    const Vector<S>& dq) const {
+    auto lease = pool.take(derivative_size_of(q));
+    const robot::Vector3<S> v = robot::point_velocity<S>(model_.robot(), (*lease).robot, q, dq, point);
+    return {v[0], v[2]};
+  }
+
   template <class S>
   void dynamics_t(int domain, hybrid::HybridData<S>& data, const Vector<S>& q, const Vector<S>& dq,
                   AffineDynamics<S>& out) const {

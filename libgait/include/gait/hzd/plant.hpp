@@ -89,11 +89,16 @@ class HybridPlant {
   /// World (x, z) position and velocity of a point (index into description().points).
   virtual Eigen::Matrix<double, 2, 1> point_position(int point, const Vector<double>& q) const = 0;
   virtual Eigen::Matrix<ADScalar, 2, 1> point_position(int point, const Vector<ADScalar>& q) const = 0;
+  virtual Eigen::Matrix<ADPlantScalar, 2, 1> point_position(int point, const Vector<ADPlantScalar>& q) const = 0;
   virtual Eigen::Matrix<ADLoopScalar, 2, 1> point_position(int point, const Vector<ADLoopScalar>& q) const = 0;
   virtual Eigen::Matrix<double, 2, 1> point_velocity(int point, const Vector<double>& q,
                                                      const Vector<double>& dq) const = 0;
   virtual Eigen::Matrix<ADScalar, 2, 1> point_velocity(int point, const Vector<ADScalar>& q,
                                                        const Vector<ADScalar>& dq) const = 0;
+  virtual Eigen::Matrix<ADPlantScalar, 2, 1> point_velocity(int point, const Vector<ADPlantScalar>& q,
+                                                            const Vector<ADPlantScalar>& dq) const = 0;
+  virtual Eigen::Matrix<ADLoopScalar, 2, 1> point_velocity(int point, const Vector<ADLoopScalar>& q,
+                                                           const Vector<ADLoopScalar>& dq) const = 0;
   /// (x, z) Jacobian of a point position with respect to q (2 × n), for initial-state solves.
   virtual Eigen::Matrix<double, 2, Eigen::Dynamic> point_jacobian(int point, const Vector<double>& q) const = 0;
 
