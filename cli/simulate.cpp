@@ -15,6 +15,9 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "gait/analysis/closed_loop_run.hpp"
+#include "gait/analysis/pipeline.hpp"
+#include "gait/analysis/settings.hpp"
 #include "gait/errors.hpp"
 #include "gait/hzd/problem.hpp"
 #include "gait/io/atomic_file.hpp"
@@ -36,6 +39,7 @@ struct SimulateOptions {
   double rel_tol = 1e-8;
   double abs_tol = 1e-10;
   double sample_dt = 0.002;
+  std::string outer_loops = "none";
 };
 
 /// Step statistics from the event log: a step ends at each re-origin (touchdown) event.
@@ -128,26 +132,31 @@ std::pair<int, Eigen::VectorXd> gait_from_table(const io::GaitTable& table, cons
   return {domain, loop.make_state(domain, q, dq, p)};
 }
 
-void write_csv(const std::string& path, const hzd::ClosedLoop& loop, const sim::SimulationResult& result) {
+/// `with_accumulators`: also the acc.* state entries (not integrated when the outer loops run).
+void write_csv(const std::string& path, const hzd::ClosedLoop& loop, const std::vector<sim::TrajectorySegment>& segments,
+               bool with_accumulators = true) {
   std::vector<std::string> channels;
   std::set<std::string> seen;
-  for (const auto& segment : result.segments)
+  for (const auto& segment : segments)
     for (const auto& name : segment.output_names)
       if (seen.insert(name).second) channels.push_back(name);
+  const auto& layout = loop.state_layout();
+  const Eigen::Index state_columns =
+      with_accumulators ? static_cast<Eigen::Index>(layout.names.size()) : static_cast<Eigen::Index>(layout.accumulator_offset);
   std::ostringstream out;
   out << std::setprecision(10);
   out << "t,domain";
-  for (const auto& name : loop.state_layout().names) out << "," << name;
+  for (Eigen::Index i = 0; i < state_columns; ++i) out << "," << layout.names[static_cast<size_t>(i)];
   for (const auto& name : channels) out << "," << name;
   out << "\n";
-  for (const auto& segment : result.segments) {
+  for (const auto& segment : segments) {
     std::map<std::string, Eigen::Index> column;
     for (size_t k = 0; k < segment.output_names.size(); ++k) column[segment.output_names[k]] = static_cast<Eigen::Index>(k);
     const auto states = segment.states();
     const auto outputs = segment.outputs();
     for (Eigen::Index s = 0; s < segment.size(); ++s) {
       out << segment.time[static_cast<size_t>(s)] << "," << segment.domain_name;
-      for (Eigen::Index i = 0; i < states.rows(); ++i) out << "," << states(i, s);
+      for (Eigen::Index i = 0; i < state_columns; ++i) out << "," << states(i, s);
       for (const auto& name : channels) {
         out << ",";
         const auto it = column.find(name);
@@ -242,7 +251,119 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const std:
   io::write_gait_table(table, path);
 }
 
+/// The closed loop with its outer loops (Γ^β at every crossing of the gait's Poincaré section,
+/// Γ^γ at every touchdown), from the periodic orbit of the gait: analysis::ClosedLoopRunner, as
+/// gait validate runs it.
+int run_with_outer_loops(const SimulateOptions& o) {
+  const analysis::LoopConfiguration loops = analysis::parse_loop_configuration(o.outer_loops);
+  if (!o.controller.empty() || o.no_correction)
+    throw Error(ExitCode::usage, "--outer-loop " + o.outer_loops +
+                                     " runs the gait's own closed loop: --controller and --no-correction do not apply");
+  if (!o.output.empty() && std::filesystem::path(o.output).extension() != ".csv")
+    throw Error(ExitCode::usage, "-o " + o.output + ": with --outer-loop the trajectory is written as .csv");
+  const analysis::GaitSource source = analysis::load_gait_source(o.input);
+  const std::string section = analysis::gait_section(source);
+  analysis::OrbitOptions orbit_options;
+  orbit_options.finite_differences = false;
+  orbit_options.restricted_map = false;
+  const analysis::PeriodicOrbit orbit = analysis::find_gait_orbit(source, section, orbit_options);
+  if (!orbit.converged) {
+    std::cerr << "gait simulate: no periodic orbit on section " << section << ": " << orbit.newton.message << "\n";
+    return static_cast<int>(ExitCode::failure);
+  }
+  std::optional<analysis::EventLqr> beta;
+  bool stored_gain = false;
+  if (loops.beta) beta = analysis::gait_beta_loop(source, orbit, &stored_gain);
+  std::optional<analysis::GammaController> gamma;
+  if (loops.gamma) {
+    gamma = analysis::gait_gamma_loop(source, orbit);
+    if (!gamma) throw ConfigError(o.input + ": --outer-loop " + o.outer_loops + " needs [[outer_loop.gamma]] in the problem file");
+  }
+
+  // The runner starts on the section at the fixed point; a perturbation moves one local coordinate.
+  analysis::Perturbation perturbation;
+  if (o.perturb.size() > 1)
+    throw Error(ExitCode::usage, "--outer-loop takes at most one --perturb (a local coordinate of section " + section + ")");
+  for (const auto& item : o.perturb) {
+    const auto eq = item.find('=');
+    const std::string name = eq == std::string::npos ? item : item.substr(0, eq);
+    const auto& names = orbit.coordinate_names;
+    if (eq == std::string::npos || std::find(names.begin(), names.end(), name) == names.end()) {
+      std::string known;
+      for (const auto& n : names) known += (known.empty() ? "" : ", ") + n;
+      throw Error(ExitCode::usage, "--perturb '" + item + "': with --outer-loop, NAME=VALUE where NAME is a local coordinate of section " +
+                                       section + " (" + known + ")");
+    }
+    try {
+      size_t used = 0;
+      perturbation.delta = std::stod(item.substr(eq + 1), &used);
+      if (used != item.size() - eq - 1) throw std::invalid_argument("trailing characters");
+    } catch (const std::exception&) {
+      throw Error(ExitCode::usage, "--perturb '" + item + "': '" + item.substr(eq + 1) + "' is not a number");
+    }
+    perturbation.kind = analysis::Perturbation::Kind::coordinate;
+    perturbation.coordinate = name;
+  }
+
+  analysis::RunSettings settings;
+  settings.steps = o.steps;
+  settings.record_trajectory = !o.output.empty();
+  settings.sample_dt = o.sample_dt;
+  settings.simulation.rel_tol = o.rel_tol;
+  settings.simulation.abs_tol = o.abs_tol;
+  analysis::ClosedLoopRunner runner(orbit, beta ? &*beta : nullptr, gamma ? &*gamma : nullptr, {}, source.robot,
+                                    settings);
+  const analysis::RunResult run = runner.run(perturbation);
+  const hzd::ClosedLoop& loop = *source.problem.closed_loop;
+  if (!o.output.empty()) write_csv(o.output, loop, run.trajectory, false);
+
+  const bool fell = run.outcome == analysis::RunResult::Outcome::fell;
+  double time = 0.0;
+  for (double t : run.step_times) time += t;
+  if (o.json) {
+    auto number = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+    nlohmann::json j;
+    j["input"] = o.input;
+    j["outer_loops"] = loops.name;
+    j["section"] = section;
+    j["beta_gain"] = loops.beta ? (stored_gain ? "stored" : "designed") : "";
+    j["steps_requested"] = o.steps;
+    j["steps_completed"] = run.steps_run;
+    j["completed"] = !fell;
+    j["outcome"] = analysis::to_string(run.outcome);
+    j["reason"] = run.reason;
+    j["steps_to_converge"] = run.steps_to_converge >= 0 ? nlohmann::json(run.steps_to_converge) : nlohmann::json(nullptr);
+    j["deviations"] = run.deviations;
+    j["average_speed"] = number(run.average_speed);
+    j["step_lengths"] = run.step_lengths;
+    j["step_times"] = run.step_times;
+    j["cost_of_transport"] = number(run.cost_of_transport);
+    j["simulated_time"] = time;
+    j["output"] = o.output;
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << "gait simulate " << o.input << " (" << loop.controller().name() << ", outer loops: " << loops.name;
+    if (loops.beta) std::cout << ", Gamma^beta gain " << (stored_gain ? "from the gait table" : "designed from the problem file");
+    std::cout << ")\n";
+    std::cout << "  section           " << section << " (each step starts and ends there)\n";
+    std::cout << "  steps completed   " << run.steps_run << " of " << o.steps << "\n";
+    std::cout << "  outcome           " << analysis::to_string(run.outcome);
+    if (fell) std::cout << ": " << run.reason;
+    if (run.steps_to_converge >= 0) std::cout << " (deviation below tolerance from step " << run.steps_to_converge << ")";
+    std::cout << "\n  deviation         ";
+    for (size_t k = 0; k < run.deviations.size(); ++k) std::cout << (k ? " " : "") << format_number(run.deviations[k], 3);
+    std::cout << "\n";
+    if (run.steps_run > 0) {
+      std::cout << "  average speed     " << format_number(run.average_speed) << " m/s\n";
+      std::cout << "  simulated time    " << format_number(time) << " s\n";
+    }
+    if (!o.output.empty()) std::cout << "  trajectory        " << o.output << "\n";
+  }
+  return fell ? static_cast<int>(ExitCode::failure) : static_cast<int>(ExitCode::ok);
+}
+
 int run_simulate(const SimulateOptions& o) {
+  if (o.outer_loops != "none") return run_with_outer_loops(o);
   if (!o.output.empty()) {
     const std::string ext = std::filesystem::path(o.output).extension().string();
     if (ext != ".csv" && ext != ".h5" && ext != ".hdf5")
@@ -329,7 +450,7 @@ int run_simulate(const SimulateOptions& o) {
   if (!o.output.empty()) {
     const std::string ext = std::filesystem::path(o.output).extension().string();
     if (ext == ".csv")
-      write_csv(o.output, loop, result);
+      write_csv(o.output, loop, result.segments);
     else if (ext == ".h5" || ext == ".hdf5")
       write_hdf5(o.output, problem, problem_text, robot_text, p, domain, x0_simulated, result, metrics);
     else
@@ -402,6 +523,11 @@ void register_simulate(CLI::App& app, Commands& commands) {
   sub->add_option("--atol", options->abs_tol, "CVODES absolute tolerance")->check(CLI::PositiveNumber);
   sub->add_option("--sample-dt", options->sample_dt, "Trajectory sampling period (s); 0 = every internal step")
       ->check(CLI::NonNegativeNumber);
+  sub->add_option("--outer-loop", options->outer_loops,
+                  "Outer loops around the inner loop: none, beta (Gamma^beta at the gait's Poincare section: the gain "
+                  "stored by gait lqr, else designed), gamma, beta+gamma. With outer loops the run starts at the "
+                  "gait's periodic orbit on that section; --perturb moves one of its local coordinates")
+      ->check(CLI::IsMember({"none", "beta", "gamma", "beta+gamma", "gamma+beta"}));
   sub->callback([options, &commands] { commands.action = [options] { return run_simulate(*options); }; });
 }
 

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job: the whole chain on the default MABEL running problem (problems/mabel_running.toml).
 # Builds gait (installing the Debian dependencies if any is missing), then
-#   optimize -> stability -> lqr -> stability (with the outer loop) -> validate -> simulate
+#   optimize -> stability -> lqr -> stability (with the outer loop) -> validate -> simulate (with Γ^β)
 #   -> export (csv, json, c-header) -> plot (eigenvalues, phase, torques, grf, outputs, stick)
 # and writes every result under out/ (or the folder given as $1). Each stage's output is also
 # kept as a log in that folder. Exit status: 0 when every stage succeeded, else the first failing
@@ -41,9 +41,9 @@ run_stage() {
   return 0
 }
 stage() { run_stage yes "$@"; }
-# `gait simulate` runs the inner loop alone (it has no outer loop yet): a gait whose inner loop is
-# unstable, as the cheapest MABEL gait is (ρ = 31.8; stable with Γ^β), falls there by design of
-# the gait, not by a failure of the job. `gait stability` and `gait validate` judge it with Γ^β.
+# The inner loop alone: a gait whose inner loop is unstable, as the cheapest MABEL gait is
+# (ρ = 31.8; stable with Γ^β), falls there by design of the gait, not by a failure of the job, so
+# that run is listed, not counted. The counted simulation runs with Γ^β, as the robot would.
 report() { run_stage no "$@"; }
 
 "$gait" --version
@@ -54,7 +54,9 @@ if [ -f "$gait_file" ]; then
   stage lqr "$out/lqr.txt" "$gait" lqr "$gait_file"
   stage stability-lqr "$out/stability_lqr.txt" "$gait" stability "$gait_file" --no-fd
   stage validate "$out/validate.txt" "$gait" validate "$gait_file" --jobs "$jobs"
-  report simulate "$out/simulate.txt" "$gait" simulate "$gait_file" --steps 10 -o "$out/trajectory.csv"
+  stage simulate "$out/simulate.txt" "$gait" simulate "$gait_file" --steps 10 --outer-loop beta -o "$out/trajectory.csv"
+  report simulate-inner-loop "$out/simulate_inner_loop.txt" "$gait" simulate "$gait_file" --steps 10 \
+    -o "$out/trajectory_inner_loop.csv"
   stage export-csv "$out/export_csv.txt" "$gait" export "$gait_file" --format csv -o "$out/$problem_name.csv"
   stage export-json "$out/export_json.txt" "$gait" export "$gait_file" --format json -o "$out/$problem_name.json"
   stage export-c-header "$out/export_c.txt" "$gait" export "$gait_file" --format c-header -o "$out/${problem_name}_gait.h"

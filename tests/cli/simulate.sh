@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # gait simulate: summary (human-readable and JSON with the documented keys, checked against each
 # other), perturbations, trajectory files (.csv, .h5) and the round trip through a gait table,
-# falls, and the exit codes. Run by CTest as
+# falls, the run with the outer loop Gamma^beta, and the exit codes. Run by CTest as
 #   bash simulate.sh GAIT_EXE SOURCE_DIR BINARY_DIR
 set -u
 gait="$1"
@@ -70,6 +70,47 @@ else
   echo "note: python3 not found, JSON checks skipped"
   grep -q '"steps_completed": 2' <<<"$json" || fail "JSON: $json"
 fi
+
+# With the outer loop: the shipped cold-start gait, whose inner loop alone is unstable (rho = 31.8,
+# docs/stability.md), runs from its periodic orbit on section sc_sd with Gamma^beta, which brings
+# a torso-rate kick back to the orbit; the CSV holds the whole run.
+table="$src/data/gaits/mabel_running_1.34_cold_start.h5"
+outer=$("$gait" simulate "$table" --steps 6 --outer-loop beta --json -o "$work/outer.csv") \
+  || fail "simulate --outer-loop beta exited $?"
+outer_kicked=$("$gait" simulate "$table" --steps 10 --outer-loop beta --perturb dq.q_Tor=0.002 --json) \
+  || fail "simulate --outer-loop beta --perturb exited $?"
+if command -v python3 >/dev/null 2>&1; then
+  python3 - "$outer" "$outer_kicked" "$work/outer.csv" <<'PY' || fail "outer-loop JSON/CSV checks"
+import csv, json, sys
+o, kicked = json.loads(sys.argv[1]), json.loads(sys.argv[2])
+assert o["outer_loops"] == "beta" and o["section"] == "sc_sd", o
+assert o["completed"] and o["steps_completed"] == 6 and o["outcome"] == "converged", o
+# Started on the fixed point, it stays there: every section crossing within 1e-4 of it.
+assert len(o["deviations"]) == 7 and o["deviations"][0] == 0 and max(o["deviations"]) < 1e-4, o["deviations"]
+assert abs(o["average_speed"] - 1.34) < 0.0134, o["average_speed"]
+T = sum(o["step_times"])
+assert abs(o["simulated_time"] - T) < 1e-12 * T
+# A kick of 0.002 rad/s in the torso rate decays to below 1e-4 within ten steps.
+d = kicked["deviations"]
+assert kicked["completed"] and abs(d[0] - 0.002) < 1e-12, d
+assert max(d[-3:]) < 1e-4 and kicked["outcome"] == "converged", d
+rows = list(csv.reader(open(sys.argv[3])))
+header, data = rows[0], rows[1:]
+assert header[:3] == ["t", "domain", "q.q_LA_st"] and not any(h.startswith("acc.") for h in header), header
+assert "u.u_LA_st" in header
+t = [float(r[0]) for r in data]
+assert all(b >= a for a, b in zip(t, t[1:])) and abs(t[-1] - T) < 1e-9, (t[-1], T)
+assert {r[1] for r in data} == {"stance_compression", "stance_decompression", "flight"}
+PY
+fi
+"$gait" simulate "$table" --outer-loop beta --perturb dq.no_such=1 >/dev/null 2>&1; rc=$?
+[ $rc -eq 64 ] || fail "outer loop, unknown local coordinate: expected 64, got $rc"
+"$gait" simulate "$table" --outer-loop beta -o "$work/outer.h5" >/dev/null 2>&1; rc=$?
+[ $rc -eq 64 ] || fail "outer loop, .h5 output: expected 64, got $rc"
+"$gait" simulate "$table" --outer-loop sideways >/dev/null 2>&1; rc=$?
+[ $rc -eq 64 ] || fail "unknown outer loop: expected 64, got $rc"
+"$gait" simulate "$table" --outer-loop beta --controller pd >/dev/null 2>&1; rc=$?
+[ $rc -eq 64 ] || fail "outer loop with --controller: expected 64, got $rc"
 
 # Exit codes: 64 bad option or perturbation, 66 missing file, 65 bad problem or gait table.
 "$gait" simulate "$problem" --bogus >/dev/null 2>&1; rc=$?

@@ -59,6 +59,8 @@ struct ClosedLoopRunner::Impl {
   /// Cable compliance: per virtual-compliance stiffness entry, the β entries added to it.
   std::vector<std::pair<int, std::vector<int>>> stiffness_entries;
   double weight = 0.0;  ///< m g (N)
+  double elapsed = 0.0;  ///< time since the start of the run (s)
+  std::vector<sim::TrajectorySegment>* trajectory = nullptr;  ///< where run_until appends, if recording
   std::vector<Eigen::VectorXd> drive;  ///< per actuator: ω = drive · q̇
 
   struct StepRecord {
@@ -178,6 +180,20 @@ struct ClosedLoopRunner::Impl {
     x.segment(n, n) += dq;
   }
 
+  /// The segments of r with times from the start of the run and states in the closed loop's layout.
+  void append(const sim::SimulationResult& r, std::vector<sim::TrajectorySegment>& out) const {
+    for (const auto& segment : r.segments) {
+      sim::TrajectorySegment s = segment;
+      for (double& t : s.time) t += elapsed;
+      const auto states = segment.states();
+      Eigen::MatrixXd expanded(loop->state_dim(), segment.size());
+      for (Eigen::Index k = 0; k < segment.size(); ++k) expanded.col(k) = system->expand(states.col(k));
+      s.state_dim = static_cast<int>(expanded.rows());
+      s.state_data.assign(expanded.data(), expanded.data() + expanded.size());
+      out.push_back(std::move(s));
+    }
+  }
+
   /// Runs from x (pre-reset on the section, domain section_domain) with p until (domain, guard)
   /// fires, returning x⁻ there. Adds the time and work to the record.
   bool run_until(int start_domain, const Eigen::VectorXd& x_plus, const Eigen::VectorXd& p, int domain, int guard,
@@ -187,6 +203,8 @@ struct ClosedLoopRunner::Impl {
                        sim::StopCondition::at_event(domain, guard, sim::StopCondition::Side::before_reset, 1));
     rec.time += r.final_time;
     if (settings.cost_of_transport) rec.work += work_of(r);
+    if (trajectory) append(r, *trajectory);
+    elapsed += r.final_time;
     if (r.stop_reason != sim::StopReason::reached_stop_event) {
       rec.failure = r.terminal_reason.empty() ? r.message : r.terminal_reason;
       if (rec.failure.empty()) rec.failure = sim::to_string(r.stop_reason);
@@ -287,8 +305,8 @@ ClosedLoopRunner::ClosedLoopRunner(const PeriodicOrbit& orbit, const EventLqr* b
   I.nx = I.system->state_dim();
   sim::SimulationOptions o = settings.simulation;
   o.sensitivities = false;
-  o.record_trajectory = settings.cost_of_transport;
-  o.sample_dt = settings.cost_of_transport ? settings.sample_dt : 0.0;
+  o.record_trajectory = settings.cost_of_transport || settings.record_trajectory;
+  o.sample_dt = o.record_trajectory ? settings.sample_dt : 0.0;
   o.record_events = false;
   I.simulator = std::make_unique<sim::Simulator>(*I.system, o);
 
@@ -335,6 +353,12 @@ ClosedLoopRunner::~ClosedLoopRunner() = default;
 RunResult ClosedLoopRunner::run(const Perturbation& perturbation) {
   Impl& I = *impl_;
   RunResult out;
+  I.elapsed = 0.0;
+  I.trajectory = I.settings.record_trajectory ? &out.trajectory : nullptr;
+  struct StopRecording {
+    Impl& impl;
+    ~StopRecording() { impl.trajectory = nullptr; }
+  } stop_recording{I};
   Eigen::VectorXd x = I.orbit->state;
   switch (perturbation.kind) {
     case Perturbation::Kind::none:

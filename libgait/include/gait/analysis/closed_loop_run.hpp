@@ -65,6 +65,7 @@ struct RunSettings {
   double converged_tolerance = 1e-3;  ///< on d_k
   double sample_dt = 2e-3;            ///< trajectory sampling for the cost of transport (s)
   bool cost_of_transport = true;      ///< record trajectories and integrate |u·ω|
+  bool record_trajectory = false;     ///< keep the sampled trajectory in RunResult::trajectory
   sim::SimulationOptions simulation = default_run_options();
 
   static sim::SimulationOptions default_run_options();  ///< Adams, rel 1e−8, abs 1e−9
@@ -91,6 +92,9 @@ struct RunResult {
   std::vector<double> step_times, step_lengths;
   std::vector<Eigen::VectorXd> betas;   ///< β applied at each section (Γ^β)
   std::vector<Eigen::VectorXd> gammas;  ///< γ applied at each touchdown (Γ^γ)
+  /// With RunSettings::record_trajectory: the run's segments, times from its start, states in the
+  /// closed loop's layout (accumulator entries zero: the runner does not integrate them).
+  std::vector<sim::TrajectorySegment> trajectory;
 };
 
 /// "converged", "not_converged", "fell".
