@@ -130,6 +130,36 @@ void BM_RabbitWalking_Exact(benchmark::State& state) { solve(state, "rabbit_walk
 void BM_RabbitWalking_FiniteDifference(benchmark::State& state) {
   solve(state, "rabbit_walking.toml", opt::DerivativeMode::forward_difference);
 }
+// The first ten Ipopt iterations on MABEL's multiple-shooting NLP from the cold start, exact against
+// forward differences: the whole design takes an hour with exact derivatives, so the end-to-end
+// ratio is measured on a solve truncated at the same iteration count (same solver, start, path).
+void mabel_ten_ipopt_iterations(benchmark::State& state, opt::DerivativeMode mode) {
+  const Setup s = make("mabel_running.toml", true, static_cast<int>(state.range(0)));
+  gaitopt::OptimiseOptions options;
+  options.solver = "ipopt";
+  options.max_iterations = 10;
+  options.derivatives = mode;
+  options.refine_periodic_start = false;
+  const auto solver = solvers::make_solver("ipopt");
+  gaitopt::OptimiseResult result;
+  for (auto _ : state) {
+    result = gaitopt::optimise(*s.nlp, *solver, options, gaitopt::default_criteria(s.problem.description));
+    benchmark::DoNotOptimize(result.solve.status);
+  }
+  const opt::SolveResult& last = result.solve;
+  state.counters["iterations"] = last.iterations;
+  state.counters["points"] = last.evaluations.points;
+  state.counters["jacobians"] = last.evaluations.jacobian;
+  state.counters["s_per_iteration"] = last.iterations > 0 ? last.wall_time / last.iterations : 0.0;
+  state.counters["cost"] = result.best_cost;
+  state.SetLabel(std::string(opt::to_string(last.status)) + " (" + last.solver_status + ")");
+}
+void BM_MabelRunning_TenIpoptIterations_Exact(benchmark::State& state) {
+  mabel_ten_ipopt_iterations(state, opt::DerivativeMode::exact);
+}
+void BM_MabelRunning_TenIpoptIterations_ForwardDifference(benchmark::State& state) {
+  mabel_ten_ipopt_iterations(state, opt::DerivativeMode::forward_difference);
+}
 void BM_MabelEvaluation_Values(benchmark::State& state) { evaluation(state, "mabel_running.toml", false); }
 void BM_MabelEvaluation_Jacobian(benchmark::State& state) { evaluation(state, "mabel_running.toml", true); }
 void BM_RabbitEvaluation_Values(benchmark::State& state) { evaluation(state, "rabbit_walking.toml", false); }
@@ -149,6 +179,8 @@ BENCHMARK(BM_MabelEvaluation_Jacobian)->Arg(1)->Arg(2)->Unit(benchmark::kMillise
 BENCHMARK(BM_MabelEvaluation_JacobianAllColumns)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_RabbitWalking_Exact)->Arg(1)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(BM_RabbitWalking_FiniteDifference)->Arg(1)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_MabelRunning_TenIpoptIterations_Exact)->Arg(2)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_MabelRunning_TenIpoptIterations_ForwardDifference)->Arg(2)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(BM_MabelRunning_Exact)->Arg(1)->Arg(2)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(BM_MabelRunning_FiniteDifference)->Arg(1)->Arg(2)->Unit(benchmark::kSecond)->Iterations(1);
 
