@@ -196,6 +196,49 @@ TEST_F(RabbitOrbit, PerturbedRunDecaysAtTheDominantEigenvalue) {
   }
 }
 
+// The recorded trajectory is the run itself: it ends where the last step's section crossing is,
+// its time adds up to the step times, it never goes back in time, and recording does not change
+// the run.
+TEST_F(RabbitOrbit, TheRecordedTrajectoryEndsOnTheRunsLastSectionState) {
+  ASSERT_TRUE(orbit_->converged);
+  const EventLqr lqr = design_event_lqr(*orbit_);
+  RunSettings settings;
+  settings.steps = 3;
+  settings.cost_of_transport = false;
+  Perturbation kick;
+  kick.kind = Perturbation::Kind::coordinate;
+  kick.coordinate = "dq.q_hip_st";
+  kick.delta = 0.02;
+  ClosedLoopRunner plain(*orbit_, &lqr, nullptr, {}, nullptr, settings);
+  const RunResult without = plain.run(kick);
+  settings.record_trajectory = true;
+  ClosedLoopRunner recording(*orbit_, &lqr, nullptr, {}, nullptr, settings);
+  const RunResult with = recording.run(kick);
+  ASSERT_EQ(with.outcome, without.outcome) << with.reason;
+  ASSERT_EQ(with.steps_run, settings.steps) << with.reason;
+  EXPECT_TRUE(without.trajectory.empty());
+  ASSERT_FALSE(with.trajectory.empty());
+  // Sampling makes the integrator stop at the sample times, which moves its steps: the same run
+  // within the integration tolerance (relative 1e-8), not bit for bit.
+  for (size_t k = 0; k < with.states.size(); ++k) EXPECT_LT((with.states[k] - without.states[k]).cwiseAbs().maxCoeff(), 1e-7);
+
+  const auto& loop = orbit_->map->closed_loop();
+  double total = 0.0;
+  for (double t : with.step_times) total += t;
+  double previous = 0.0;
+  for (const auto& segment : with.trajectory) {
+    ASSERT_EQ(segment.state_dim, loop.state_dim());
+    for (double t : segment.time) {
+      EXPECT_GE(t, previous - 1e-12);
+      previous = t;
+    }
+  }
+  EXPECT_NEAR(previous, total, 1e-9 * total);
+  const auto& last = with.trajectory.back();
+  const Eigen::VectorXd x_end = last.states().col(last.size() - 1);
+  EXPECT_LT((orbit_->map->local(x_end) - with.states.back()).cwiseAbs().maxCoeff(), 1e-9);
+}
+
 TEST_F(RabbitOrbit, ARunThatFallsIsReportedAsAFall) {
   ASSERT_TRUE(orbit_->converged);
   RunSettings settings;
