@@ -263,10 +263,7 @@ int run_with_outer_loops(const SimulateOptions& o) {
     throw Error(ExitCode::usage, "-o " + o.output + ": with --outer-loop the trajectory is written as .csv");
   const analysis::GaitSource source = analysis::load_gait_source(o.input);
   const std::string section = analysis::gait_section(source);
-  analysis::OrbitOptions orbit_options;
-  orbit_options.finite_differences = false;
-  orbit_options.restricted_map = false;
-  const analysis::PeriodicOrbit orbit = analysis::find_gait_orbit(source, section, orbit_options);
+  const analysis::PeriodicOrbit orbit = analysis::find_run_orbit(source, section);
   if (!orbit.converged) {
     std::cerr << "gait simulate: no periodic orbit on section " << section << ": " << orbit.newton.message << "\n";
     return static_cast<int>(ExitCode::failure);

@@ -42,10 +42,7 @@ int run_validate(const ValidateOptions& o) {
   const int jobs = o.jobs > 0 ? o.jobs : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
 
   const std::string section = analysis::gait_section(source);
-  analysis::OrbitOptions options;
-  options.finite_differences = false;
-  options.restricted_map = false;
-  const analysis::PeriodicOrbit orbit = analysis::find_gait_orbit(source, section, options);
+  const analysis::PeriodicOrbit orbit = analysis::find_run_orbit(source, section);
   if (!orbit.converged) {
     std::cerr << "gait validate: no periodic orbit on section " << section << ": " << orbit.newton.message << "\n";
     return static_cast<int>(ExitCode::failure);

@@ -10,6 +10,13 @@ std::string gait_section(const GaitSource& source, const std::string& requested)
   return default_section(*source.problem.closed_loop);
 }
 
+PeriodicOrbit find_run_orbit(const GaitSource& source, const std::string& section) {
+  OrbitOptions options;
+  options.finite_differences = false;
+  options.restricted_map = false;
+  return find_gait_orbit(source, section, options);
+}
+
 void apply_campaign(GaitSource& source, const std::string& campaign) {
   if (!campaign.empty()) source.settings = apply_campaign_file(source.settings, campaign);
 }

@@ -15,6 +15,10 @@ namespace gait::analysis {
 /// subphases, touchdown otherwise). Canonical name; throws gait::ConfigError for an unknown one.
 std::string gait_section(const GaitSource& source, const std::string& requested = "");
 
+/// The orbit that closed-loop runs start from (gait validate, gait simulate --outer-loop): Newton
+/// on `section` only, without the finite-difference twins and the restricted map.
+PeriodicOrbit find_run_orbit(const GaitSource& source, const std::string& section);
+
 /// Replaces the gait's pipeline settings by the sections of a campaign file
 /// (apply_campaign_file); nothing when `campaign` is empty.
 void apply_campaign(GaitSource& source, const std::string& campaign);
