@@ -20,9 +20,9 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // Derivatives of a node in its own few inputs (θ, h_d, h_d'/span, h_d''/span²): stack vectors.
 using LocalScalar = hzd::ADPlantScalar;
-// Derivatives in the decision variables: on the stack while they fit (RABBIT: 27), else on the heap.
-using StackScalar = hzd::ADLoopScalar;
-using HeapScalar = hzd::ADScalar;
+// Derivatives in the decision variables (RABBIT: 27), on the stack: the constructor refuses designs
+// with more than hzd::kMaxLoopDirections.
+using GlobalScalar = hzd::ADLoopScalar;
 
 template <class S>
 using Vector = Eigen::Matrix<S, Eigen::Dynamic, 1>;
@@ -251,8 +251,7 @@ struct ZeroDynamicsNlp::Impl {
 
   // The node with derivatives in the decision variables: automatic differentiation in the node's
   // own inputs, then the chain rule through ∂(inputs)/∂w.
-  template <class G>
-  Node<G> node_derivatives(const Eigen::VectorXd& w, const Eigen::VectorXd& params, int j,
+  Node<GlobalScalar> node_derivatives(const Eigen::VectorXd& w, const Eigen::VectorXd& params, int j,
                            Eigen::VectorXd& guess) const {
     Eigen::VectorXd h, h1, h2;
     node_curve(w, j, h, h1, h2);
@@ -334,14 +333,14 @@ struct ZeroDynamicsNlp::Impl {
 
     const Eigen::MatrixXd global_from_local = local_to_global.transpose();
     auto lift = [&](const LocalScalar& x) {
-      return G(x.value(), typename G::DerType(global_from_local * gradient_of(x, L)));
+      return GlobalScalar(x.value(), GlobalScalar::DerType(global_from_local * gradient_of(x, L)));
     };
     auto lift_vector = [&](const Vector<LocalScalar>& x) {
-      Vector<G> out(x.size());
+      Vector<GlobalScalar> out(x.size());
       for (Eigen::Index i = 0; i < x.size(); ++i) out[i] = lift(x[i]);
       return out;
     };
-    Node<G> node;
+    Node<GlobalScalar> node;
     node.q = lift_vector(q_l);
     node.dq = lift_vector(dq_l);
     node.dynamics.kappa1 = lift(local.kappa1);
@@ -359,8 +358,7 @@ struct ZeroDynamicsNlp::Impl {
     cl->reset(domain, guard, x_minus, params, x_plus);
     return x_plus;
   }
-  template <class G>
-  Vector<G> reset_of(const Vector<G>& x_minus, const Eigen::VectorXd& params) const {
+  Vector<GlobalScalar> reset_of(const Vector<GlobalScalar>& x_minus, const Eigen::VectorXd& params) const {
     const Eigen::Index N = x_minus.size();
     Eigen::VectorXd value(N);
     Eigen::MatrixXd d_minus(N, num_variables);
@@ -376,9 +374,9 @@ struct ZeroDynamicsNlp::Impl {
     // The parameters in w: α and θ± (the reset's correction memory may read them).
     d_plus.leftCols(num_alpha) += dp.middleCols(alpha_offset, num_alpha);
     d_plus.middleCols(num_alpha, 2) += dp.middleCols(theta_offset, 2);
-    Vector<G> out(x_plus.size());
+    Vector<GlobalScalar> out(x_plus.size());
     for (Eigen::Index i = 0; i < x_plus.size(); ++i)
-      out[i] = G(x_plus[i], typename G::DerType(d_plus.row(i).transpose()));
+      out[i] = GlobalScalar(x_plus[i], GlobalScalar::DerType(d_plus.row(i).transpose()));
     return out;
   }
 
@@ -390,7 +388,7 @@ struct ZeroDynamicsNlp::Impl {
       return S(value, S::DerType::Zero(num_variables));
   }
 
-  // The whole step in scalar S (double: values; StackScalar or HeapScalar: values and derivatives in w).
+  // The whole step in scalar S (double: values; GlobalScalar: values and derivatives in w).
   template <class S>
   void compute(const Eigen::VectorXd& w, Vector<S>& rows, S& cost, ZeroDynamicsStep* report) const {
     using std::exp;
@@ -404,7 +402,7 @@ struct ZeroDynamicsNlp::Impl {
       if constexpr (std::is_same_v<S, double>)
         node[static_cast<size_t>(j)] = node_values(w, params, j, guess);
       else
-        node[static_cast<size_t>(j)] = node_derivatives<S>(w, params, j, guess);
+        node[static_cast<size_t>(j)] = node_derivatives(w, params, j, guess);
     }
     Vector<S> wv(num_variables);
     for (int k = 0; k < num_variables; ++k) {
@@ -606,10 +604,9 @@ struct ZeroDynamicsNlp::Impl {
 
   Eigen::VectorXd base_q_guess;
 
-  template <class G>
   void derivatives(const Eigen::VectorXd& w, Cache& c) const {
-    Vector<G> rows;
-    G cost;
+    Vector<GlobalScalar> rows;
+    GlobalScalar cost;
     compute(w, rows, cost, nullptr);
     c.rows.resize(num_rows);
     c.rows_jacobian.resize(num_rows, num_variables);
@@ -630,10 +627,8 @@ struct ZeroDynamicsNlp::Impl {
     c.has_values = true;
     c.has_jacobians = jacobians;
     try {
-      if (jacobians && num_variables <= hzd::kMaxLoopDirections) {
-        derivatives<StackScalar>(w, c);
-      } else if (jacobians) {
-        derivatives<HeapScalar>(w, c);
+      if (jacobians) {
+        derivatives(w, c);
       } else {
         Vector<double> rows;
         double cost = 0.0;
@@ -783,6 +778,11 @@ ZeroDynamicsNlp::ZeroDynamicsNlp(std::shared_ptr<const hzd::ClosedLoop> closed_l
   I.theta_offset = layout.block("theta." + dc.domain).offset;
   I.num_alpha = I.p * (I.M + 1);
   I.num_variables = I.num_alpha + 3;
+  if (I.num_variables > hzd::kMaxLoopDirections)
+    throw ConfigError(what + " differentiates on stack vectors of at most " + std::to_string(hzd::kMaxLoopDirections) +
+                      " decision variables; this design has " + std::to_string(I.num_variables) + " (" +
+                      std::to_string(I.p) + " outputs × Bézier degree " + std::to_string(I.M) +
+                      " + 1, and θ⁺, θ⁻, ζ⁺): lower the degree or use the multiple-shooting formulation");
   I.base_p = initial.parameters;
   I.base_q_guess = initial.starts.front().head(I.n);
   I.scales = I.nlp->scales();
