@@ -5,7 +5,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+#include <sstream>
 #include <string>
+#include <vector>
 
 #include "gait/errors.hpp"
 #include "gait/gaitopt/initial_guess.hpp"
@@ -175,6 +178,61 @@ TEST(ZeroDynamics, RefusesStepsItCannotTranscribe) {
     FAIL() << "MABEL's three-phase running step was accepted";
   } catch (const ConfigError& error) {
     EXPECT_NE(std::string(error.what()).find("one closed-loop domain"), std::string::npos) << error.what();
+  }
+}
+
+// Bézier coefficients of the same curve at one degree more.
+std::vector<double> elevated(const std::vector<double>& c) {
+  const auto n = static_cast<double>(c.size() - 1);
+  std::vector<double> out(c.size() + 1);
+  out.front() = c.front();
+  out.back() = c.back();
+  for (size_t i = 1; i < c.size(); ++i) {
+    const double a = static_cast<double>(i) / (n + 1.0);
+    out[i] = a * c[i - 1] + (1.0 - a) * c[i];
+  }
+  return out;
+}
+
+// RABBIT's design at Bézier degree 15 (the same initial curves, elevated): 4 × 16 + 3 = 67
+// decision variables, more than the stack derivative vectors hold.
+TEST(ZeroDynamics, RefusesDesignsWithMoreDecisionVariablesThanItsDerivativesHold) {
+  const std::string copy = test::shipped_problem_copy("rabbit_walking.toml", "gaitopt_zero_dynamics_degree");
+  std::ifstream in(copy);
+  std::ostringstream text;
+  std::string line;
+  bool in_alpha = false;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line[0] == '[') in_alpha = line == "[initial_gait.domains.single_support.alpha]";
+    if (line == "degree = 5") line = "degree = 15";
+    const auto open = line.find("= [");
+    if (in_alpha && open != std::string::npos) {
+      std::vector<double> c;
+      std::istringstream numbers(line.substr(open + 3));
+      for (double v; numbers >> v;) {
+        c.push_back(v);
+        numbers.ignore(1);  // the comma or the closing bracket
+      }
+      ASSERT_EQ(c.size(), 6u) << line;
+      while (c.size() < 16) c = elevated(c);
+      std::ostringstream out;
+      out << line.substr(0, open) << "= [";
+      out.precision(17);
+      for (size_t k = 0; k < c.size(); ++k) out << (k ? ", " : "") << c[k];
+      line = out.str() + "]";
+    }
+    text << line << "\n";
+  }
+  in.close();
+  std::ofstream(copy) << text.str();
+
+  const gaitopt::OptimisationProblem rabbit = gaitopt::load_optimisation_problem(copy);
+  const gaitopt::GaitPoint start = gaitopt::initial_gait(rabbit, rabbit.description.speed);
+  try {
+    gaitopt::ZeroDynamicsNlp zd(rabbit.closed_loop, rabbit.description, rabbit.description.speed, start);
+    FAIL() << "a design with 67 decision variables was accepted";
+  } catch (const ConfigError& error) {
+    EXPECT_NE(std::string(error.what()).find("this design has 67"), std::string::npos) << error.what();
   }
 }
 
