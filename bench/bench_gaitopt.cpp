@@ -2,7 +2,9 @@
 // derivatives (simulation sensitivities) and with forward finite differences, same solver, same
 // start, in one run; plus the cost of one NLP evaluation (values only, and values + Jacobian).
 // RABBIT runs in both formulations: multiple shooting (BM_RabbitWalking_*) and the zero dynamics
-// (BM_RabbitWalkingZeroDynamics_*, exact against forward and central differences).
+// (BM_RabbitWalkingZeroDynamics_*, exact against forward and central differences). MABEL's whole
+// design takes an hour, so BM_MabelRunning_TenIpoptIterations_* compare exact and forward-difference
+// derivatives end to end on its first ten Ipopt iterations from the cold start.
 //
 //   cmake --build build --target bench_gaitopt -j2 && build/bin/bench_gaitopt
 //
