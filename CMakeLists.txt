@@ -11,6 +11,7 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
 endif()
 
 option(GAIT_BUILD_TESTS "Build the test suite" ON)
+option(GAIT_BUILD_INTEGRATION_TESTS "Build the test executables labelled integration (tests/CMakeLists.txt)" ON)
 option(GAIT_BUILD_BENCH "Build the benchmarks" ON)
 option(BUILD_SHARED_LIBS "Build shared libraries" ON)
 option(GAIT_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)

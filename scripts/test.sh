@@ -20,7 +20,7 @@ if [ "$mode" = release ]; then
 else
   build="$here/build-asan"
   cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DGAIT_SANITIZE=ON -DGAIT_BUILD_BENCH=OFF
+    -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DGAIT_SANITIZE=ON -DGAIT_BUILD_BENCH=OFF -DGAIT_BUILD_INTEGRATION_TESTS=OFF
   cmake --build "$build" -j"$jobs"
   # Leak checking is off: Ipopt/MUMPS and OpenMPI keep process-lifetime allocations.
   # This build keeps Eigen's debug assertions (no NDEBUG), which check among other things that

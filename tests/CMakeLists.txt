@@ -17,6 +17,10 @@ set(GAIT_INTEGRATION_TESTS test_analysis_mabel test_analysis_rabbit test_hzd_mab
 file(GLOB GAIT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
 foreach(test_source ${GAIT_TESTS})
   get_filename_component(test_name ${test_source} NAME_WE)
+  # The sanitizer configuration runs only the unit label, so it need not build the rest.
+  if(test_name IN_LIST GAIT_INTEGRATION_TESTS AND NOT GAIT_BUILD_INTEGRATION_TESTS)
+    continue()
+  endif()
   add_executable(${test_name} ${test_source})
   target_link_libraries(${test_name} PRIVATE gait_test_support GTest::gtest_main)
   if(test_name IN_LIST GAIT_INTEGRATION_TESTS)
