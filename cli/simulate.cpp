@@ -54,6 +54,20 @@ std::string format_number(double v, int digits = 4) {
   return s.str();
 }
 
+/// The VALUE of a --perturb NAME=VALUE item whose '=' is at `eq`.
+double perturbation_value(const std::string& item, size_t eq) {
+  try {
+    size_t used = 0;
+    const double value = std::stod(item.substr(eq + 1), &used);
+    if (used != item.size() - eq - 1) throw std::invalid_argument("trailing characters");
+    return value;
+  } catch (const std::exception&) {
+    throw Error(ExitCode::usage, "--perturb '" + item + "': '" + item.substr(eq + 1) + "' is not a number");
+  }
+}
+
+nlohmann::json number_or_null(double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
 /// Applies NAME=VALUE perturbations (added to a parameter or to a state entry q.<c> / dq.<c>).
 void apply_perturbations(const std::vector<std::string>& items, const hzd::ClosedLoop& loop, Eigen::VectorXd& p,
                          Eigen::VectorXd& x0) {
@@ -62,14 +76,7 @@ void apply_perturbations(const std::vector<std::string>& items, const hzd::Close
     if (eq == std::string::npos || eq == 0)
       throw Error(ExitCode::usage, "--perturb '" + item + "': expected NAME=VALUE (e.g. dq.q_Tor=0.3 or beta.torso_offset=0.02)");
     const std::string name = item.substr(0, eq);
-    double value = 0.0;
-    try {
-      size_t used = 0;
-      value = std::stod(item.substr(eq + 1), &used);
-      if (used != item.size() - eq - 1) throw std::invalid_argument("trailing characters");
-    } catch (const std::exception&) {
-      throw Error(ExitCode::usage, "--perturb '" + item + "': '" + item.substr(eq + 1) + "' is not a number");
-    }
+    const double value = perturbation_value(item, eq);
     if (const auto i = loop.parameter_layout().find_entry(name)) {
       p[*i] += value;
     } else if (const auto j = loop.state_layout().find(name)) {
@@ -291,13 +298,7 @@ int run_with_outer_loops(const SimulateOptions& o) {
       throw Error(ExitCode::usage, "--perturb '" + item + "': with --outer-loop, NAME=VALUE where NAME is a local coordinate of section " +
                                        section + " (" + known + ")");
     }
-    try {
-      size_t used = 0;
-      perturbation.delta = std::stod(item.substr(eq + 1), &used);
-      if (used != item.size() - eq - 1) throw std::invalid_argument("trailing characters");
-    } catch (const std::exception&) {
-      throw Error(ExitCode::usage, "--perturb '" + item + "': '" + item.substr(eq + 1) + "' is not a number");
-    }
+    perturbation.delta = perturbation_value(item, eq);
     perturbation.kind = analysis::Perturbation::Kind::coordinate;
     perturbation.coordinate = name;
   }
@@ -318,7 +319,6 @@ int run_with_outer_loops(const SimulateOptions& o) {
   double time = 0.0;
   for (double t : run.step_times) time += t;
   if (o.json) {
-    auto number = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
     nlohmann::json j;
     j["input"] = o.input;
     j["outer_loops"] = loops.name;
@@ -331,10 +331,10 @@ int run_with_outer_loops(const SimulateOptions& o) {
     j["reason"] = run.reason;
     j["steps_to_converge"] = run.steps_to_converge >= 0 ? nlohmann::json(run.steps_to_converge) : nlohmann::json(nullptr);
     j["deviations"] = run.deviations;
-    j["average_speed"] = number(run.average_speed);
+    j["average_speed"] = number_or_null(run.average_speed);
     j["step_lengths"] = run.step_lengths;
     j["step_times"] = run.step_times;
-    j["cost_of_transport"] = number(run.cost_of_transport);
+    j["cost_of_transport"] = number_or_null(run.cost_of_transport);
     j["simulated_time"] = time;
     j["output"] = o.output;
     std::cout << j.dump(2) << "\n";
@@ -468,10 +468,9 @@ int run_simulate(const SimulateOptions& o) {
     j["final_time"] = result.final_time;
     j["final_domain"] = result.final_domain >= 0 ? loop.domain_name(result.final_domain) : "";
     j["events"] = result.num_events;
-    auto number = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
-    j["average_speed"] = number(speed);
-    j["mean_step_length"] = number(mean_length);
-    j["mean_step_time"] = number(mean_time);
+    j["average_speed"] = number_or_null(speed);
+    j["mean_step_length"] = number_or_null(mean_length);
+    j["mean_step_time"] = number_or_null(mean_time);
     j["step_lengths"] = steps.lengths;
     j["step_times"] = steps.times;
     j["time_fractions"] = fractions;

@@ -54,13 +54,6 @@ Vector<S> product(const Matrix<S>& A, const Vector<S>& b) {
 }
 using hzd::detail::dot;
 
-// The derivative vector of x with `size` entries (an empty one is zero).
-template <class S>
-Eigen::VectorXd gradient_of(const S& x, Eigen::Index size) {
-  if (x.derivatives().size() == 0) return Eigen::VectorXd::Zero(size);
-  return x.derivatives();
-}
-
 // x with its derivative vector extended by zeros to `size` directions: the robot's dynamics are
 // differentiated only in the inputs they read (q: θ and h; q̇: also h'), then joined with the rest.
 LocalScalar widened(const LocalScalar& x, Eigen::Index size) {
@@ -304,7 +297,7 @@ struct ZeroDynamicsNlp::Impl {
         if (constraints[r].kind != hzd::PlantConstraint::Kind::point) continue;
         if (constraint_points[r] != last_point) v = cl->plant().point_velocity(constraint_points[r], q_l, dq_held);
         last_point = constraint_points[r];
-        const Eigen::VectorXd d = gradient_of(v[constraints[r].axis], Lq);
+        const Eigen::VectorXd d = hzd::ad_gradient(v[constraints[r].axis], Lq);
         rhs.row(p + 1 + static_cast<Eigen::Index>(r)).head(Lq) = -d.transpose();
       }
     }
@@ -333,7 +326,7 @@ struct ZeroDynamicsNlp::Impl {
 
     const Eigen::MatrixXd global_from_local = local_to_global.transpose();
     auto lift = [&](const LocalScalar& x) {
-      return GlobalScalar(x.value(), GlobalScalar::DerType(global_from_local * gradient_of(x, L)));
+      return GlobalScalar(x.value(), GlobalScalar::DerType(global_from_local * hzd::ad_gradient(x, L)));
     };
     auto lift_vector = [&](const Vector<LocalScalar>& x) {
       Vector<GlobalScalar> out(x.size());
@@ -364,7 +357,7 @@ struct ZeroDynamicsNlp::Impl {
     Eigen::MatrixXd d_minus(N, num_variables);
     for (Eigen::Index i = 0; i < N; ++i) {
       value[i] = x_minus[i].value();
-      d_minus.row(i) = gradient_of(x_minus[i], num_variables).transpose();
+      d_minus.row(i) = hzd::ad_gradient(x_minus[i], num_variables).transpose();
     }
     Eigen::VectorXd x_plus;
     cl->reset(domain, guard, value, params, x_plus);
@@ -612,10 +605,10 @@ struct ZeroDynamicsNlp::Impl {
     c.rows_jacobian.resize(num_rows, num_variables);
     for (int r = 0; r < num_rows; ++r) {
       c.rows[r] = rows[r].value();
-      c.rows_jacobian.row(r) = gradient_of(rows[r], num_variables).transpose();
+      c.rows_jacobian.row(r) = hzd::ad_gradient(rows[r], num_variables).transpose();
     }
     c.cost = cost.value();
-    c.cost_gradient = gradient_of(cost, num_variables).transpose();
+    c.cost_gradient = hzd::ad_gradient(cost, num_variables).transpose();
   }
 
   const Cache& evaluate(const Eigen::VectorXd& w, bool jacobians) const {

@@ -36,8 +36,10 @@ inline ADScalar ad_variable(double value, int num_directions, int index) {
 inline ADScalar ad_constant(double value, int num_directions) {
   return ADScalar(value, Eigen::VectorXd::Zero(num_directions));
 }
-/// Derivative vector of x padded with zeros to num_directions (an empty derivative is zero).
-inline Eigen::VectorXd ad_gradient(const ADScalar& x, int num_directions) {
+/// Derivative vector of x (any of the AD scalars above) with num_directions entries (an empty
+/// derivative is zero).
+template <class S>
+Eigen::VectorXd ad_gradient(const S& x, Eigen::Index num_directions) {
   if (x.derivatives().size() == 0) return Eigen::VectorXd::Zero(num_directions);
   return x.derivatives();
 }
