@@ -175,6 +175,27 @@ void write_csv(const std::string& path, const hzd::ClosedLoop& loop, const std::
   io::write_text_atomically(path, out.str());
 }
 
+/// Appends the simulated segments to the table's trajectories ("<index>_<domain>": t, q, q̇, u).
+void add_trajectories(io::GaitTable& table, const hzd::ClosedLoop& loop, const std::vector<sim::TrajectorySegment>& segments) {
+  const auto& robot = loop.plant().description();
+  const int n = robot.num_coordinates();
+  int index = static_cast<int>(table.trajectories.size());
+  for (const auto& segment : segments) {
+    if (segment.size() == 0) continue;
+    io::TrajectorySegment s;
+    const int h = loop.hybrid_domain(segment.domain);
+    s.name = std::to_string(index++) + "_" + segment.domain_name;
+    s.domain = loop.description().domains[static_cast<size_t>(h)].domain;
+    const auto states = segment.states();
+    s.t = Eigen::Map<const Eigen::VectorXd>(segment.time.data(), segment.size());
+    s.q = states.topRows(n).transpose();
+    s.dq = states.middleRows(n, n).transpose();
+    const auto outputs = segment.outputs();
+    s.u = outputs.topRows(static_cast<Eigen::Index>(robot.actuators.size())).transpose();
+    table.trajectories.push_back(std::move(s));
+  }
+}
+
 /// A gait table holding the gait and the simulated trajectory segments (docs/gait-table.md).
 /// Besides the trajectories it embeds the problem and robot texts, every parameter ("p.<entry>")
 /// and the state at the start of each phase of the first step ("start.<domain>.q.<c>", ...), so
@@ -240,21 +261,45 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const std:
     table.domains.push_back(std::move(d));
   }
   for (const auto& [name, value] : metrics) table.metrics.add(name, value, "");
-  int index = 0;
-  for (const auto& segment : result.segments) {
-    if (segment.size() == 0) continue;
-    io::TrajectorySegment s;
-    const int h = loop.hybrid_domain(segment.domain);
-    s.name = std::to_string(index++) + "_" + segment.domain_name;
-    s.domain = loop.description().domains[static_cast<size_t>(h)].domain;
-    const auto states = segment.states();
-    s.t = Eigen::Map<const Eigen::VectorXd>(segment.time.data(), segment.size());
-    s.q = states.topRows(n).transpose();
-    s.dq = states.middleRows(n, n).transpose();
-    const auto outputs = segment.outputs();
-    s.u = outputs.topRows(static_cast<Eigen::Index>(robot.actuators.size())).transpose();
-    table.trajectories.push_back(std::move(s));
+  add_trajectories(table, loop, result.segments);
+  io::write_gait_table(table, path);
+}
+
+/// The gait table of an outer-loop run: the source's gait (its table, or the one built from the
+/// TOML gait, with the step's start state so that gait simulate can read it back), the orbit, Γ^β
+/// when it ran, the run's summary as metrics ("run.*") and its trajectory.
+void write_run_table(const std::string& path, const analysis::GaitSource& source, const analysis::PeriodicOrbit& orbit,
+                     const analysis::EventLqr* beta, const analysis::RunResult& run, double simulated_time) {
+  const hzd::ClosedLoop& loop = *source.problem.closed_loop;
+  io::GaitTable table = source.table;
+  const auto& robot = loop.plant().description();
+  const int n = robot.num_coordinates();
+  const std::string prefix = "start." + loop.domain_name(source.start_domain) + ".";
+  if (table.parameters.find(prefix + "q." + robot.coordinates.front().name) < 0) {
+    for (int j = 0; j < n; ++j) {
+      const auto& c = robot.coordinates[static_cast<size_t>(j)];
+      table.parameters.add(prefix + "q." + c.name, source.start_state[j], robot.coordinate_unit(j));
+      table.parameters.add(prefix + "dq." + c.name, source.start_state[n + j], robot.coordinate_unit(j) + "/s");
+    }
   }
+  analysis::store_orbit(table, orbit);
+  if (beta != nullptr) analysis::store_lqr(table, *beta);
+  // A table read back keeps earlier metrics; this run's replace any of the same name.
+  io::NamedVector metrics;
+  for (Eigen::Index i = 0; i < table.metrics.size(); ++i)
+    if (table.metrics.names[static_cast<size_t>(i)].rfind("run.", 0) != 0)
+      metrics.add(table.metrics.names[static_cast<size_t>(i)], table.metrics.values[i], table.metrics.units[static_cast<size_t>(i)]);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  metrics.add("run.steps_completed", run.steps_run, "");
+  metrics.add("run.converged", run.outcome == analysis::RunResult::Outcome::converged ? 1.0 : 0.0, "");
+  metrics.add("run.fell", run.outcome == analysis::RunResult::Outcome::fell ? 1.0 : 0.0, "");
+  metrics.add("run.steps_to_converge", run.steps_to_converge >= 0 ? run.steps_to_converge : nan, "");
+  metrics.add("run.final_deviation", run.final_deviation, "");
+  metrics.add("run.average_speed", run.steps_run > 0 ? run.average_speed : nan, "m/s");
+  metrics.add("run.simulated_time", simulated_time, "s");
+  table.metrics = std::move(metrics);
+  table.trajectories.clear();
+  add_trajectories(table, loop, run.trajectory);
   io::write_gait_table(table, path);
 }
 
@@ -266,8 +311,11 @@ int run_with_outer_loops(const SimulateOptions& o) {
   if (!o.controller.empty() || o.no_correction)
     throw Error(ExitCode::usage, "--outer-loop " + o.outer_loops +
                                      " runs the gait's own closed loop: --controller and --no-correction do not apply");
-  if (!o.output.empty() && std::filesystem::path(o.output).extension() != ".csv")
-    throw Error(ExitCode::usage, "-o " + o.output + ": with --outer-loop the trajectory is written as .csv");
+  if (!o.output.empty()) {
+    const std::string ext = std::filesystem::path(o.output).extension().string();
+    if (ext != ".csv" && !is_gait_table(o.output))
+      throw Error(ExitCode::usage, "-o " + o.output + ": the extension must be .csv, .h5 or .hdf5");
+  }
   const analysis::GaitSource source = analysis::load_gait_source(o.input);
   const std::string section = analysis::gait_section(source);
   const analysis::PeriodicOrbit orbit = analysis::find_run_orbit(source, section);
@@ -313,11 +361,15 @@ int run_with_outer_loops(const SimulateOptions& o) {
                                     settings);
   const analysis::RunResult run = runner.run(perturbation);
   const hzd::ClosedLoop& loop = *source.problem.closed_loop;
-  if (!o.output.empty()) write_csv(o.output, loop, run.trajectory, false);
-
   const bool fell = run.outcome == analysis::RunResult::Outcome::fell;
   double time = 0.0;
   for (double t : run.step_times) time += t;
+  if (!o.output.empty()) {
+    if (is_gait_table(o.output))
+      write_run_table(o.output, source, orbit, beta ? &*beta : nullptr, run, time);
+    else
+      write_csv(o.output, loop, run.trajectory, false);
+  }
   if (o.json) {
     nlohmann::json j;
     j["input"] = o.input;

@@ -77,12 +77,29 @@ fi
 table="$src/data/gaits/mabel_running_1.34_cold_start.h5"
 outer=$("$gait" simulate "$table" --steps 6 --outer-loop beta --json -o "$work/outer.csv") \
   || fail "simulate --outer-loop beta exited $?"
-outer_kicked=$("$gait" simulate "$table" --steps 10 --outer-loop beta --perturb dq.q_Tor=0.002 --json) \
+outer_kicked=$("$gait" simulate "$table" --steps 10 --outer-loop beta --perturb dq.q_Tor=0.002 --json -o "$work/outer.h5") \
   || fail "simulate --outer-loop beta --perturb exited $?"
+# The run's gait table reads back: the gait alone, and with the gain the run designed and stored.
+"$gait" export "$work/outer.h5" -f json -o "$work/outer.json" || fail "export of the outer-loop gait table exited $?"
+again=$("$gait" simulate "$work/outer.h5" --steps 1 --json) || fail "simulating the outer-loop gait table exited $?"
+again_outer=$("$gait" simulate "$work/outer.h5" --steps 2 --outer-loop beta --json) \
+  || fail "simulating the outer-loop gait table with Gamma^beta exited $?"
 if command -v python3 >/dev/null 2>&1; then
-  python3 - "$outer" "$outer_kicked" "$work/outer.csv" <<'PY' || fail "outer-loop JSON/CSV checks"
+  python3 - "$outer" "$outer_kicked" "$work/outer.csv" "$work/outer.json" "$again" "$again_outer" <<'PY' || fail "outer-loop JSON/CSV/table checks"
 import csv, json, sys
 o, kicked = json.loads(sys.argv[1]), json.loads(sys.argv[2])
+table, again, again_outer = json.load(open(sys.argv[4])), json.loads(sys.argv[5]), json.loads(sys.argv[6])
+metrics = {m["name"]: m["value"] for m in table["metrics"]}
+assert metrics["run.steps_completed"] == 10 and metrics["run.converged"] == 1 and metrics["run.fell"] == 0, metrics
+assert abs(metrics["run.final_deviation"] - kicked["deviations"][-1]) < 1e-15, metrics
+assert abs(metrics["run.simulated_time"] - kicked["simulated_time"]) < 1e-12, metrics
+# The trajectory is the run's: it starts at 0 and ends at the tenth section crossing.
+segments = table["trajectories"]
+assert segments[0]["t"][0] == 0 and abs(segments[-1]["t"][-1] - kicked["simulated_time"]) < 1e-9
+assert all(len(s["u"]) == len(s["t"]) and len(s["u"][0]) == 4 for s in segments)
+assert "K" in table["lqr"] and again_outer["beta_gain"] == "stored", again_outer["beta_gain"]
+assert again_outer["outcome"] == "converged" and max(again_outer["deviations"]) < 1e-4, again_outer
+assert again["steps_completed"] == 1 and abs(again["average_speed"] - 1.34) < 0.0134, again
 assert o["outer_loops"] == "beta" and o["section"] == "sc_sd", o
 assert o["completed"] and o["steps_completed"] == 6 and o["outcome"] == "converged", o
 # Started on the fixed point, it stays there: every section crossing within 1e-4 of it.
@@ -105,8 +122,8 @@ PY
 fi
 "$gait" simulate "$table" --outer-loop beta --perturb dq.no_such=1 >/dev/null 2>&1; rc=$?
 [ $rc -eq 64 ] || fail "outer loop, unknown local coordinate: expected 64, got $rc"
-"$gait" simulate "$table" --outer-loop beta -o "$work/outer.h5" >/dev/null 2>&1; rc=$?
-[ $rc -eq 64 ] || fail "outer loop, .h5 output: expected 64, got $rc"
+"$gait" simulate "$table" --outer-loop beta -o "$work/outer.txt" >/dev/null 2>&1; rc=$?
+[ $rc -eq 64 ] || fail "outer loop, .txt output: expected 64, got $rc"
 "$gait" simulate "$table" --outer-loop sideways >/dev/null 2>&1; rc=$?
 [ $rc -eq 64 ] || fail "unknown outer loop: expected 64, got $rc"
 "$gait" simulate "$table" --outer-loop beta --controller pd >/dev/null 2>&1; rc=$?
