@@ -51,6 +51,9 @@ configure_file(cmake/version.hpp.in ${CMAKE_CURRENT_BINARY_DIR}/generated/gait/v
 add_subdirectory(solvers)
 add_subdirectory(cli)
 
+if(GAIT_BUILD_TESTS OR GAIT_BUILD_BENCH)
+  add_subdirectory(tests/support)
+endif()
 if(GAIT_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

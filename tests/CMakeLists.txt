@@ -1,12 +1,7 @@
 # Every tests/test_*.cpp is one GoogleTest executable; its tests are discovered by CTest.
-# tests/support/ holds the model factory and helpers shared by all tests.
+# tests/support/ (gait_test_support, defined by the top level) holds the model factory and helpers
+# shared by all tests and benchmarks.
 include(GoogleTest)
-file(GLOB GAIT_TEST_SUPPORT CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/support/*.cpp)
-add_library(gait_test_support STATIC ${GAIT_TEST_SUPPORT})
-target_include_directories(gait_test_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/support)
-target_link_libraries(gait_test_support PUBLIC gait gait_ipopt gait_nlopt GTest::gtest)
-target_compile_definitions(gait_test_support PUBLIC
-  GAIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}" GAIT_BINARY_DIR="${PROJECT_BINARY_DIR}")
 
 # Label `integration`: executables that simulate whole MABEL/RABBIT steps many times over
 # (periodic orbits, finite-difference references of step maps, solves); everything else is

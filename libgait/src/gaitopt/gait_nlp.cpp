@@ -12,6 +12,7 @@
 #include <system_error>
 #include <thread>
 
+#include "cached_sets.hpp"
 #include "difference_model.hpp"
 #include "gait/errors.hpp"
 #include "gait/opt/evaluator.hpp"
@@ -19,8 +20,6 @@
 namespace gait::gaitopt {
 
 namespace {
-
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 Eigen::VectorXd to_vector(const std::vector<double>& v) {
   return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
@@ -483,79 +482,48 @@ namespace {
 
 using Compute = std::function<void(const Core&, const Evaluation&, Eigen::Ref<Eigen::VectorXd>, Eigen::MatrixXd*)>;
 
-class GaitConstraint final : public opt::ConstraintSet {
- public:
-  GaitConstraint(std::string name, Eigen::VectorXd lower, Eigen::VectorXd upper, Eigen::VectorXd scaling,
-                 std::vector<std::string> dependencies, std::shared_ptr<const Core> core, Compute compute)
-      : ConstraintSet(std::move(name), std::move(lower), std::move(upper), std::move(scaling)),
-        dependencies_(std::move(dependencies)),
-        core_(std::move(core)),
-        compute_(std::move(compute)) {}
+// A set's rows (and, with J, their Jacobian w.r.t. the whole decision vector) from an evaluation.
+using GaitConstraint = detail::CachedConstraintSet<Evaluation>;
+using GaitCost = detail::CachedCostTerm<Evaluation>;
 
-  std::vector<std::string> dependencies() const override { return dependencies_; }
-
-  void evaluate(const opt::VariableValues& x, Eigen::Ref<Eigen::VectorXd> g) const override {
-    const Evaluation& e = core_->evaluate(x.all(), false);
-    if (!e.ok) {
-      g.setConstant(kNaN);
-      return;
-    }
-    compute_(*core_, e, g, nullptr);
-  }
-
-  void jacobian_block(const opt::VariableValues& x, const std::string& variable_set,
-                      Eigen::Ref<Eigen::VectorXd> values) const override {
-    const Evaluation& e = core_->evaluate(x.all(), true);
-    if (!e.ok) {
-      values.setConstant(kNaN);
-      return;
-    }
-    Eigen::VectorXd g(size());
-    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(size(), core_->nw);
-    compute_(*core_, e, g, &J);
-    const auto& span = core_->span(variable_set);
-    opt::dense_block(values, size(), span.size) = J.middleCols(span.offset, span.size);
-  }
-
- private:
-  std::vector<std::string> dependencies_;
-  std::shared_ptr<const Core> core_;
-  Compute compute_;
-};
+std::shared_ptr<GaitConstraint> make_constraint(std::string name, Eigen::VectorXd lower, Eigen::VectorXd upper,
+                                                Eigen::VectorXd scaling, std::vector<std::string> dependencies,
+                                                std::shared_ptr<const Core> core, Compute compute) {
+  auto evaluation = [core](const Eigen::VectorXd& w, bool jacobians) -> const Evaluation& {
+    return core->evaluate(w, jacobians);
+  };
+  auto rows = [core, compute](const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g) { compute(*core, e, g, nullptr); };
+  auto jacobian = [core, compute, rows = lower.size()](const Evaluation& e, const std::string& variable_set,
+                                                      Eigen::Ref<Eigen::VectorXd> values) {
+    Eigen::VectorXd g(rows);
+    Eigen::MatrixXd J = Eigen::MatrixXd::Zero(rows, core->nw);
+    compute(*core, e, g, &J);
+    const auto& span = core->span(variable_set);
+    opt::dense_block(values, rows, span.size) = J.middleCols(span.offset, span.size);
+  };
+  return std::make_shared<GaitConstraint>(std::move(name), std::move(lower), std::move(upper), std::move(scaling),
+                                          std::move(dependencies), std::move(evaluation), std::move(rows),
+                                          std::move(jacobian));
+}
 
 using CostCompute = std::function<double(const Core&, const Evaluation&, Eigen::RowVectorXd*)>;
 
-class GaitCost final : public opt::CostTerm {
- public:
-  GaitCost(std::string name, double weight, std::vector<std::string> dependencies, std::shared_ptr<const Core> core,
-           CostCompute compute)
-      : CostTerm(std::move(name), weight),
-        dependencies_(std::move(dependencies)),
-        core_(std::move(core)),
-        compute_(std::move(compute)) {}
-  std::vector<std::string> dependencies() const override { return dependencies_; }
-  double evaluate(const opt::VariableValues& x) const override {
-    const Evaluation& e = core_->evaluate(x.all(), false);
-    return e.ok ? compute_(*core_, e, nullptr) : kNaN;
-  }
-  void gradient_block(const opt::VariableValues& x, const std::string& variable_set,
-                      Eigen::Ref<Eigen::VectorXd> gradient) const override {
-    const Evaluation& e = core_->evaluate(x.all(), true);
-    if (!e.ok) {
-      gradient.setConstant(kNaN);
-      return;
-    }
+std::shared_ptr<GaitCost> make_cost(std::string name, double weight, std::vector<std::string> dependencies,
+                                    std::shared_ptr<const Core> core, CostCompute compute) {
+  auto evaluation = [core](const Eigen::VectorXd& w, bool jacobians) -> const Evaluation& {
+    return core->evaluate(w, jacobians);
+  };
+  auto value = [core, compute](const Evaluation& e) { return compute(*core, e, nullptr); };
+  auto gradient = [core, compute](const Evaluation& e, const std::string& variable_set,
+                                  Eigen::Ref<Eigen::VectorXd> out) {
     Eigen::RowVectorXd d;
-    compute_(*core_, e, &d);
-    const auto& span = core_->span(variable_set);
-    gradient = d.segment(span.offset, span.size).transpose();
-  }
-
- private:
-  std::vector<std::string> dependencies_;
-  std::shared_ptr<const Core> core_;
-  CostCompute compute_;
-};
+    compute(*core, e, &d);
+    const auto& span = core->span(variable_set);
+    out = d.segment(span.offset, span.size).transpose();
+  };
+  return std::make_shared<GaitCost>(std::move(name), weight, std::move(dependencies), std::move(evaluation),
+                                    std::move(value), std::move(gradient));
+}
 
 // Coordinates held by holonomic coordinate constraints of a hybrid-model domain, with values.
 std::map<int, double> pinned_coordinates(const hzd::HybridPlant& plant, int hybrid) {
@@ -797,8 +765,8 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
   auto add_constraint = [&](const std::string& name, Eigen::VectorXd lo, Eigen::VectorXd hi, Eigen::VectorXd scale,
                             std::vector<std::string> deps, Compute compute) {
     if (lo.size() == 0) return;
-    problem.add_constraint_set(std::make_shared<GaitConstraint>(name, std::move(lo), std::move(hi), std::move(scale),
-                                                                std::move(deps), cc, std::move(compute)));
+    problem.add_constraint_set(
+        make_constraint(name, std::move(lo), std::move(hi), std::move(scale), std::move(deps), cc, std::move(compute)));
   };
 
   for (int k = 0; k < K; ++k) {
@@ -1183,7 +1151,7 @@ GaitNlp::GaitNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, Optimisatio
     impl_->cost_weight = 1.0 / reference;
     const double weight = sc.weight;
     const bool speed_constrained = desc.constraints.speed;
-    problem.add_cost_term(std::make_shared<GaitCost>(
+    problem.add_cost_term(make_cost(
         to_string(kind), impl_->cost_weight, C.all_dependencies(), cc,
         [kind, kappa, weight, inverse_limit2, speed_constrained](const Core& c, const Evaluation& e, Eigen::RowVectorXd* d) {
           const auto& st = c.cl->state_layout();

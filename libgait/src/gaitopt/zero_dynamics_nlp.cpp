@@ -6,6 +6,7 @@
 #include <utility>
 #include <vector>
 
+#include "cached_sets.hpp"
 #include "gait/control/bezier.hpp"
 #include "gait/errors.hpp"
 #include "gait/hzd/autodiff.hpp"
@@ -641,66 +642,6 @@ struct ZeroDynamicsNlp::Impl {
     return c;
   }
 
-  class Constraint final : public opt::ConstraintSet {
-   public:
-    Constraint(const Impl& impl, std::string name, int offset, int size,
-                           std::vector<std::string> variable_sets)
-        : ConstraintSet(name, impl.row_lower.segment(offset, size), impl.row_upper.segment(offset, size),
-                        impl.row_scaling.segment(offset, size)),
-          impl_(impl),
-          offset_(offset),
-          variable_sets_(std::move(variable_sets)) {}
-    std::vector<std::string> dependencies() const override { return variable_sets_; }
-    void evaluate(const opt::VariableValues& x, Eigen::Ref<Eigen::VectorXd> g) const override {
-      const auto& e = impl_.evaluate(x.all(), false);
-      if (!e.ok) {
-        g.setConstant(kNaN);
-        return;
-      }
-      g = e.rows.segment(offset_, size());
-    }
-    void jacobian_block(const opt::VariableValues& x, const std::string& variable_set,
-                        Eigen::Ref<Eigen::VectorXd> values) const override {
-      const auto& e = impl_.evaluate(x.all(), true);
-      if (!e.ok) {
-        values.setConstant(kNaN);
-        return;
-      }
-      const auto& span = impl_.problem.layout().variable_set(variable_set);
-      opt::dense_block(values, size(), span.size) = e.rows_jacobian.block(offset_, span.offset, size(), span.size);
-    }
-
-   private:
-    const Impl& impl_;
-    int offset_;
-    std::vector<std::string> variable_sets_;
-  };
-
-  class Cost final : public opt::CostTerm {
-   public:
-    Cost(const Impl& impl, std::string name, double weight,
-                     std::vector<std::string> variable_sets)
-        : CostTerm(std::move(name), weight), impl_(impl), variable_sets_(std::move(variable_sets)) {}
-    std::vector<std::string> dependencies() const override { return variable_sets_; }
-    double evaluate(const opt::VariableValues& x) const override {
-      const auto& e = impl_.evaluate(x.all(), false);
-      return e.ok ? e.cost : kNaN;
-    }
-    void gradient_block(const opt::VariableValues& x, const std::string& variable_set,
-                        Eigen::Ref<Eigen::VectorXd> gradient) const override {
-      const auto& e = impl_.evaluate(x.all(), true);
-      if (!e.ok) {
-        gradient.setConstant(kNaN);
-        return;
-      }
-      const auto& span = impl_.problem.layout().variable_set(variable_set);
-      gradient = e.cost_gradient.segment(span.offset, span.size).transpose();
-    }
-
-   private:
-    const Impl& impl_;
-    std::vector<std::string> variable_sets_;
-  };
 };
 
 ZeroDynamicsNlp::ZeroDynamicsNlp(std::shared_ptr<const hzd::ClosedLoop> closed_loop, OptimisationDescription description,
@@ -882,9 +823,30 @@ ZeroDynamicsNlp::ZeroDynamicsNlp(std::shared_ptr<const hzd::ClosedLoop> closed_l
   I.problem.add_variable_set(opt::VariableSet("zeta_plus", w0.tail(1), lo.tail(1), up.tail(1),
                                               Eigen::VectorXd::Constant(1, 1.0 / (time * time))));
   const std::vector<std::string> sets = {alpha_set, theta_set, "zeta_plus"};
-  for (const auto& g : I.groups)
-    I.problem.add_constraint_set(std::make_shared<Impl::Constraint>(I, g.name, g.offset, g.size, sets));
-  I.problem.add_cost_term(std::make_shared<Impl::Cost>(I, to_string(design.cost.kind), I.nlp->cost_weight(), sets));
+  const Impl& impl = I;
+  auto evaluation = [&impl](const Eigen::VectorXd& w, bool jacobians) -> const Impl::Cache& {
+    return impl.evaluate(w, jacobians);
+  };
+  for (const auto& g : I.groups) {
+    auto rows = [offset = g.offset, size = g.size](const Impl::Cache& e, Eigen::Ref<Eigen::VectorXd> out) {
+      out = e.rows.segment(offset, size);
+    };
+    auto jacobian = [&impl, offset = g.offset, size = g.size](const Impl::Cache& e, const std::string& variable_set,
+                                                              Eigen::Ref<Eigen::VectorXd> values) {
+      const auto& span = impl.problem.layout().variable_set(variable_set);
+      opt::dense_block(values, size, span.size) = e.rows_jacobian.block(offset, span.offset, size, span.size);
+    };
+    I.problem.add_constraint_set(std::make_shared<detail::CachedConstraintSet<Impl::Cache>>(
+        g.name, I.row_lower.segment(g.offset, g.size), I.row_upper.segment(g.offset, g.size),
+        I.row_scaling.segment(g.offset, g.size), sets, evaluation, std::move(rows), std::move(jacobian)));
+  }
+  auto cost = [](const Impl::Cache& e) { return e.cost; };
+  auto gradient = [&impl](const Impl::Cache& e, const std::string& variable_set, Eigen::Ref<Eigen::VectorXd> out) {
+    const auto& span = impl.problem.layout().variable_set(variable_set);
+    out = e.cost_gradient.segment(span.offset, span.size).transpose();
+  };
+  I.problem.add_cost_term(std::make_shared<detail::CachedCostTerm<Impl::Cache>>(
+      to_string(design.cost.kind), I.nlp->cost_weight(), sets, evaluation, std::move(cost), std::move(gradient)));
 }
 
 ZeroDynamicsNlp::~ZeroDynamicsNlp() = default;
