@@ -214,6 +214,62 @@ TEST_F(MabelRunning, FlowJacobiansMatchFiniteDifferencesInEveryDomain) {
   }
 }
 
+// The robot dynamics differentiated two directions per pass (hzd::differentiated_dynamics, what
+// the flow Jacobians and the zero dynamics use) against one pass in every direction at once, in
+// 2n directions (q, q̇), in an odd number of directions (a pass with one unused direction), and
+// with some inputs constant (empty derivative vectors).
+TEST_F(MabelRunning, PairwiseDifferentiatedDynamicsEqualOnePassInEveryDirection) {
+  sim::SimulationOptions o;
+  o.sample_dt = 0.01;
+  const auto r = one_step(o);
+  const auto states = states_in_every_domain(loop(), r);
+  ASSERT_EQ(states.size(), 3u);
+  const int n = loop().state_layout().num_coordinates;
+  const auto& plant = loop().plant();
+  for (const auto& [d, x] : states) {
+    const int hybrid = loop().hybrid_domain(d);
+    for (const int D : {2 * n, 2 * n - 1, 5}) {
+      hzd::Vector<hzd::ADPlantScalar> q(n), dq(n);
+      for (int k = 0; k < n; ++k) {
+        // Direction i of q_k is (k + i) mod 3 == 0, of q̇_k (2k + i) mod 5 == 0: overlapping, uneven seeds.
+        hzd::ADPlantScalar::DerType a = hzd::ADPlantScalar::DerType::Zero(D), b = a;
+        for (int i = 0; i < D; ++i) {
+          a[i] = (k + i) % 3 == 0 ? 1.0 : 0.0;
+          b[i] = (2 * k + i) % 5 == 0 ? 0.5 : 0.0;
+        }
+        q[k] = hzd::ADPlantScalar(x[k], a);
+        // Some velocities constant: an empty derivative vector.
+        dq[k] = k % 4 == 3 ? hzd::ADPlantScalar(x[n + k]) : hzd::ADPlantScalar(x[n + k], b);
+      }
+      hzd::AffineDynamics<hzd::ADPlantScalar> direct, pairs;
+      plant.dynamics(hybrid, q, dq, direct);
+      hzd::differentiated_dynamics(plant, hybrid, q, dq, pairs);
+      auto expect_equal = [&](const auto& A, const auto& B, const std::string& what) {
+        ASSERT_EQ(A.rows(), B.rows()) << what;
+        ASSERT_EQ(A.cols(), B.cols()) << what;
+        // Roundoff of the two scalar types' evaluation orders, amplified by the conditioning of the
+        // dynamics (stiff springs, light rotors) to ~2e-12 of the largest entry; a direction out of
+        // place would be off by O(1).
+        double scale = 0.0, value_scale = 0.0;
+        for (Eigen::Index i = 0; i < A.size(); ++i) {
+          scale = std::max(scale, hzd::ad_gradient(A(i), D).cwiseAbs().maxCoeff());
+          value_scale = std::max(value_scale, std::abs(A(i).value()));
+        }
+        for (Eigen::Index i = 0; i < A.size(); ++i) {
+          EXPECT_LE(std::abs(A(i).value() - B(i).value()), 1e-11 * value_scale) << what << " entry " << i;
+          ASSERT_EQ(B(i).derivatives().size(), D) << what;
+          EXPECT_LE((hzd::ad_gradient(A(i), D) - B(i).derivatives()).cwiseAbs().maxCoeff(), 1e-11 * scale)
+              << what << " entry " << i << " in " << loop().domain_name(d) << ", " << D << " directions";
+        }
+      };
+      expect_equal(direct.ddq_drift, pairs.ddq_drift, "ddq_drift");
+      expect_equal(direct.ddq_input, pairs.ddq_input, "ddq_input");
+      expect_equal(direct.lambda_drift, pairs.lambda_drift, "lambda_drift");
+      expect_equal(direct.lambda_input, pairs.lambda_input, "lambda_input");
+    }
+  }
+}
+
 TEST_F(MabelRunning, GuardGradientsAndResetJacobiansMatchFiniteDifferences) {
   sim::SimulationOptions o;
   o.sample_dt = 0.01;

@@ -305,7 +305,7 @@ struct ZeroDynamicsNlp::Impl {
     const Eigen::MatrixXd dq_local = K.solve(rhs);
 
     hzd::AffineDynamics<LocalScalar> at_rest, at_unit_rate;
-    cl->plant().dynamics(hybrid, q_l, zero_l, at_rest);
+    hzd::differentiated_dynamics(cl->plant(), hybrid, q_l, zero_l, at_rest);
     widen(at_rest, L);
     {
       Vector<LocalScalar> q_u(n), dq_u(n);
@@ -313,7 +313,7 @@ struct ZeroDynamicsNlp::Impl {
         q_u[k] = LocalScalar(q[k], q_local.row(k).head(Lqd).transpose());
         dq_u[k] = LocalScalar(dq[k], dq_local.row(k).head(Lqd).transpose());
       }
-      cl->plant().dynamics(hybrid, q_u, dq_u, at_unit_rate);
+      hzd::differentiated_dynamics(cl->plant(), hybrid, q_u, dq_u, at_unit_rate);
       widen(at_unit_rate, L);
     }
     Vector<LocalScalar> dq_l(n), h1_l(p), h2_l(p);

@@ -38,6 +38,41 @@ Eigen::MatrixXd HybridPlant::constraint_jacobian(int domain, const Vector<double
   return J;
 }
 
+void differentiated_dynamics(const HybridPlant& plant, int domain, const Vector<ADPlantScalar>& q,
+                             const Vector<ADPlantScalar>& dq, AffineDynamics<ADPlantScalar>& out) {
+  const Eigen::Index n = q.size();
+  Eigen::Index D = 0;
+  for (Eigen::Index k = 0; k < n; ++k) D = std::max({D, q[k].derivatives().size(), dq[k].derivatives().size()});
+  // Directions 2j and 2j + 1 of an input (zero beyond its derivative size).
+  auto pair = [](const ADPlantScalar& x, Eigen::Index j) {
+    ADPairScalar::DerType d = ADPairScalar::DerType::Zero();
+    for (Eigen::Index i = 0; i < 2; ++i)
+      if (2 * j + i < x.derivatives().size()) d[i] = x.derivatives()[2 * j + i];
+    return ADPairScalar(x.value(), d);
+  };
+  Vector<ADPairScalar> q2(n), dq2(n);
+  AffineDynamics<ADPairScalar> pass;
+  const Eigen::Index passes = std::max<Eigen::Index>(1, (D + 1) / 2);
+  for (Eigen::Index j = 0; j < passes; ++j) {
+    for (Eigen::Index k = 0; k < n; ++k) {
+      q2[k] = pair(q[k], j);
+      dq2[k] = pair(dq[k], j);
+    }
+    plant.dynamics(domain, q2, dq2, pass);
+    auto gather = [&](const auto& from, auto& to) {
+      if (j == 0) to.resize(from.rows(), from.cols());
+      for (Eigen::Index i = 0; i < from.size(); ++i) {
+        if (j == 0) to(i) = ADPlantScalar(from(i).value(), ADPlantScalar::DerType::Zero(D));
+        for (Eigen::Index c = 0; c < 2 && 2 * j + c < D; ++c) to(i).derivatives()[2 * j + c] = from(i).derivatives()[c];
+      }
+    };
+    gather(pass.ddq_drift, out.ddq_drift);
+    gather(pass.ddq_input, out.ddq_input);
+    gather(pass.lambda_drift, out.lambda_drift);
+    gather(pass.lambda_input, out.lambda_input);
+  }
+}
+
 std::optional<int> StateLayout::find(const std::string& name) const {
   for (size_t i = 0; i < names.size(); ++i)
     if (names[i] == name) return static_cast<int>(i);
@@ -840,6 +875,10 @@ void ClosedLoop::flow_jacobians(int domain, double, const Eigen::VectorXd& x, co
         dq1[k] = A(x[n + k], N, n + k);
       }
       AffineDynamics<A> dyn1;
+      // Not differentiated_dynamics(): its Jacobians (equal to roundoff, 31 % cheaper here) move
+      // CVODES's Newton iterations onto another path, and the shipped gaits' periodicity and the
+      // step-sensitivity checks are measured at the integration noise of that path
+      // (docs/optimisation.md, "Status (session 13)").
       I.plant->dynamics(dd.hybrid, q1, dq1, dyn1);
       widen(dyn1);
     };

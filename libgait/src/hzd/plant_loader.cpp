@@ -86,7 +86,8 @@ PlantConstraint to_plant(const hybrid::Constraint& c, const robot::RobotDescript
 class HybridModelPlant final : public HybridPlant {
  public:
   explicit HybridModelPlant(hybrid::HybridModel model)
-      : model_(std::move(model)), double_pool_(model_), ad_pool_(model_), ad_plant_pool_(model_), ad_loop_pool_(model_) {
+      : model_(std::move(model)), double_pool_(model_), ad_pool_(model_), ad_plant_pool_(model_), ad_loop_pool_(model_),
+        ad_pair_pool_(model_) {
     const auto& robot = model_.robot().description();
     for (const auto& d : model_.domains()) {
       PlantDomain pd;
@@ -135,6 +136,11 @@ class HybridModelPlant final : public HybridPlant {
   void dynamics(int domain, const Vector<ADPlantScalar>& q, const Vector<ADPlantScalar>& dq,
                 AffineDynamics<ADPlantScalar>& out) const override {
     auto lease = ad_plant_pool_.take(derivative_size(q));
+    dynamics_t(domain, *lease, q, dq, out);
+  }
+  void dynamics(int domain, const Vector<ADPairScalar>& q, const Vector<ADPairScalar>& dq,
+                AffineDynamics<ADPairScalar>& out) const override {
+    auto lease = ad_pair_pool_.take();
     dynamics_t(domain, *lease, q, dq, out);
   }
   void reset(int domain, int guard, const Vector<double>& q, const Vector<double>& dq, Vector<double>& q_plus,
@@ -231,6 +237,7 @@ class HybridModelPlant final : public HybridPlant {
   mutable WorkspacePool<hybrid::HybridData<ADScalar>> ad_pool_;
   mutable WorkspacePool<hybrid::HybridData<ADPlantScalar>> ad_plant_pool_;
   mutable WorkspacePool<hybrid::HybridData<ADLoopScalar>> ad_loop_pool_;
+  mutable WorkspacePool<hybrid::HybridData<ADPairScalar>> ad_pair_pool_;
 };
 
 }  // namespace

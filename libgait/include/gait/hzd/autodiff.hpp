@@ -7,6 +7,8 @@
 #include <Eigen/Dense>
 #include <unsupported/Eigen/AutoDiff>
 
+#include "gait/numerics/dual.hpp"
+
 namespace gait::hzd {
 
 using ADScalar = Eigen::AutoDiffScalar<Eigen::VectorXd>;
@@ -27,6 +29,10 @@ using ADPlantScalar =
 inline constexpr int kMaxLoopDirections = 64;
 using ADLoopScalar =
     Eigen::AutoDiffScalar<Eigen::Matrix<double, Eigen::Dynamic, 1, Eigen::ColMajor, kMaxLoopDirections, 1>>;
+
+/// Two derivative directions in registers: the robot dynamics in D directions cost least as
+/// ⌈D/2⌉ passes of this scalar (hzd::differentiated_dynamics; numerics/dual.hpp has the figures).
+using ADPairScalar = numerics::Dual<2>;
 
 /// A variable: value v with derivative e_index among num_directions directions.
 inline ADScalar ad_variable(double value, int num_directions, int index) {
