@@ -41,6 +41,12 @@ class MabelRunning : public ::testing::Test {
                          sim::StopCondition::at_event(flight(), touchdown()), options);
   }
 
+  static sim::SimulationOptions sampled_every_10_ms() {
+    sim::SimulationOptions o;
+    o.sample_dt = 0.01;
+    return o;
+  }
+
   static hzd::Problem* problem_;
 };
 
@@ -195,10 +201,7 @@ std::vector<std::pair<int, Eigen::VectorXd>> states_in_every_domain(const hzd::C
 // others). Every significant entry must agree within tol + 3 × its reference error; those that
 // the reference resolves to a tenth of tol must agree within tol.
 TEST_F(MabelRunning, FlowJacobiansMatchFiniteDifferencesInEveryDomain) {
-  sim::SimulationOptions o;
-  o.sample_dt = 0.01;
-  const auto r = one_step(o);
-  const auto states = states_in_every_domain(loop(), r);
+  const auto states = states_in_every_domain(loop(), one_step(sampled_every_10_ms()));
   ASSERT_EQ(states.size(), 3u);
   for (const auto& [d, x] : states) {
     Eigen::MatrixXd dfdx, dfdp;
@@ -219,10 +222,7 @@ TEST_F(MabelRunning, FlowJacobiansMatchFiniteDifferencesInEveryDomain) {
 // 2n directions (q, q̇), in an odd number of directions (a pass with one unused direction), and
 // with some inputs constant (empty derivative vectors).
 TEST_F(MabelRunning, PairwiseDifferentiatedDynamicsEqualOnePassInEveryDirection) {
-  sim::SimulationOptions o;
-  o.sample_dt = 0.01;
-  const auto r = one_step(o);
-  const auto states = states_in_every_domain(loop(), r);
+  const auto states = states_in_every_domain(loop(), one_step(sampled_every_10_ms()));
   ASSERT_EQ(states.size(), 3u);
   const int n = loop().state_layout().num_coordinates;
   const auto& plant = loop().plant();
