@@ -95,6 +95,12 @@ bool is_gait_table(const std::string& path) {
   return ext == ".h5" || ext == ".hdf5";
 }
 
+/// `-o` takes a .csv trajectory or a gait table (.h5, .hdf5); anything else is a usage error.
+void require_trajectory_output(const std::string& output) {
+  if (output.empty() || is_gait_table(output) || std::filesystem::path(output).extension() == ".csv") return;
+  throw Error(ExitCode::usage, "-o " + output + ": the extension must be .csv, .h5 or .hdf5");
+}
+
 std::string read_text(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw NoInputError(path + ": cannot be opened for reading");
@@ -175,6 +181,19 @@ void write_csv(const std::string& path, const hzd::ClosedLoop& loop, const std::
   io::write_text_atomically(path, out.str());
 }
 
+/// The state x of a phase start in `domain` as "start.<domain>.q.<coordinate>" / ".dq.<coordinate>"
+/// parameters, which gait simulate and gait optimize --init read back.
+void add_start_state(io::GaitTable& table, const hzd::ClosedLoop& loop, int domain, const Eigen::VectorXd& x) {
+  const auto& robot = loop.plant().description();
+  const int n = robot.num_coordinates();
+  for (int j = 0; j < n; ++j) {
+    const auto& c = robot.coordinates[static_cast<size_t>(j)].name;
+    const std::string unit = c.rfind("p_", 0) == 0 ? "m" : "rad";
+    table.parameters.add("start." + loop.domain_name(domain) + ".q." + c, x[j], unit);
+    table.parameters.add("start." + loop.domain_name(domain) + ".dq." + c, x[n + j], unit + "/s");
+  }
+}
+
 /// Appends the simulated segments to the table's trajectories ("<index>_<domain>": t, q, q̇, u).
 void add_trajectories(io::GaitTable& table, const hzd::ClosedLoop& loop, const std::vector<sim::TrajectorySegment>& segments) {
   const auto& robot = loop.plant().description();
@@ -205,7 +224,6 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const std:
                 const sim::SimulationResult& result, const std::map<std::string, double>& metrics) {
   const hzd::ClosedLoop& loop = *problem.closed_loop;
   const auto& robot = loop.plant().description();
-  const int n = robot.num_coordinates();
   io::GaitTable table;
   table.identity.robot_name = robot.name;
   table.identity.problem_name = std::filesystem::path(problem.file).stem().string();
@@ -217,13 +235,7 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const std:
   {
     std::set<int> written;
     auto add_start = [&](int domain, const Eigen::VectorXd& x) {
-      if (!written.insert(domain).second) return;
-      for (int j = 0; j < n; ++j) {
-        const auto& c = robot.coordinates[static_cast<size_t>(j)].name;
-        const std::string unit = c.rfind("p_", 0) == 0 ? "m" : "rad";
-        table.parameters.add("start." + loop.domain_name(domain) + ".q." + c, x[j], unit);
-        table.parameters.add("start." + loop.domain_name(domain) + ".dq." + c, x[n + j], unit + "/s");
-      }
+      if (written.insert(domain).second) add_start_state(table, loop, domain, x);
     };
     add_start(initial_domain, x0);
     for (const auto& e : result.events) {
@@ -272,16 +284,9 @@ void write_run_table(const std::string& path, const analysis::GaitSource& source
                      const analysis::EventLqr* beta, const analysis::RunResult& run, double simulated_time) {
   const hzd::ClosedLoop& loop = *source.problem.closed_loop;
   io::GaitTable table = source.table;
-  const auto& robot = loop.plant().description();
-  const int n = robot.num_coordinates();
-  const std::string prefix = "start." + loop.domain_name(source.start_domain) + ".";
-  if (table.parameters.find(prefix + "q." + robot.coordinates.front().name) < 0) {
-    for (int j = 0; j < n; ++j) {
-      const auto& c = robot.coordinates[static_cast<size_t>(j)];
-      table.parameters.add(prefix + "q." + c.name, source.start_state[j], robot.coordinate_unit(j));
-      table.parameters.add(prefix + "dq." + c.name, source.start_state[n + j], robot.coordinate_unit(j) + "/s");
-    }
-  }
+  const std::string first_entry = "start." + loop.domain_name(source.start_domain) + ".q." +
+                                  loop.plant().description().coordinates.front().name;
+  if (table.parameters.find(first_entry) < 0) add_start_state(table, loop, source.start_domain, source.start_state);
   analysis::store_orbit(table, orbit);
   if (beta != nullptr) analysis::store_lqr(table, *beta);
   // A table read back keeps earlier metrics; this run's replace any of the same name.
@@ -311,11 +316,7 @@ int run_with_outer_loops(const SimulateOptions& o) {
   if (!o.controller.empty() || o.no_correction)
     throw Error(ExitCode::usage, "--outer-loop " + o.outer_loops +
                                      " runs the gait's own closed loop: --controller and --no-correction do not apply");
-  if (!o.output.empty()) {
-    const std::string ext = std::filesystem::path(o.output).extension().string();
-    if (ext != ".csv" && !is_gait_table(o.output))
-      throw Error(ExitCode::usage, "-o " + o.output + ": the extension must be .csv, .h5 or .hdf5");
-  }
+  require_trajectory_output(o.output);
   const analysis::GaitSource source = analysis::load_gait_source(o.input);
   const std::string section = analysis::gait_section(source);
   const analysis::PeriodicOrbit orbit = analysis::find_run_orbit(source, section);
@@ -413,11 +414,7 @@ int run_with_outer_loops(const SimulateOptions& o) {
 
 int run_simulate(const SimulateOptions& o) {
   if (o.outer_loops != "none") return run_with_outer_loops(o);
-  if (!o.output.empty()) {
-    const std::string ext = std::filesystem::path(o.output).extension().string();
-    if (ext != ".csv" && ext != ".h5" && ext != ".hdf5")
-      throw Error(ExitCode::usage, "-o " + o.output + ": the extension must be .csv, .h5 or .hdf5");
-  }
+  require_trajectory_output(o.output);
   hzd::ClosedLoopOptions loop_options;
   if (o.no_correction) loop_options.correction_polynomials = false;
   const bool from_table = is_gait_table(o.input);
@@ -497,13 +494,10 @@ int run_simulate(const SimulateOptions& o) {
                                         {"mean_step_time", mean_time},
                                         {"simulated_time", result.final_time}};
   if (!o.output.empty()) {
-    const std::string ext = std::filesystem::path(o.output).extension().string();
-    if (ext == ".csv")
-      write_csv(o.output, loop, result.segments);
-    else if (ext == ".h5" || ext == ".hdf5")
+    if (is_gait_table(o.output))
       write_hdf5(o.output, problem, problem_text, robot_text, p, domain, x0_simulated, result, metrics);
     else
-      throw Error(ExitCode::usage, "-o " + o.output + ": the extension must be .csv, .h5 or .hdf5");
+      write_csv(o.output, loop, result.segments);
   }
 
   if (o.json) {

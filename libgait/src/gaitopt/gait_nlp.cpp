@@ -486,12 +486,15 @@ using Compute = std::function<void(const Core&, const Evaluation&, Eigen::Ref<Ei
 using GaitConstraint = detail::CachedConstraintSet<Evaluation>;
 using GaitCost = detail::CachedCostTerm<Evaluation>;
 
+detail::CachedEvaluation<Evaluation> core_evaluation(std::shared_ptr<const Core> core) {
+  return [core = std::move(core)](const Eigen::VectorXd& w, bool jacobians) -> const Evaluation& {
+    return core->evaluate(w, jacobians);
+  };
+}
+
 std::shared_ptr<GaitConstraint> make_constraint(std::string name, Eigen::VectorXd lower, Eigen::VectorXd upper,
                                                 Eigen::VectorXd scaling, std::vector<std::string> dependencies,
                                                 std::shared_ptr<const Core> core, Compute compute) {
-  auto evaluation = [core](const Eigen::VectorXd& w, bool jacobians) -> const Evaluation& {
-    return core->evaluate(w, jacobians);
-  };
   auto rows = [core, compute](const Evaluation& e, Eigen::Ref<Eigen::VectorXd> g) { compute(*core, e, g, nullptr); };
   auto jacobian = [core, compute, rows = lower.size()](const Evaluation& e, const std::string& variable_set,
                                                       Eigen::Ref<Eigen::VectorXd> values) {
@@ -502,7 +505,7 @@ std::shared_ptr<GaitConstraint> make_constraint(std::string name, Eigen::VectorX
     opt::dense_block(values, rows, span.size) = J.middleCols(span.offset, span.size);
   };
   return std::make_shared<GaitConstraint>(std::move(name), std::move(lower), std::move(upper), std::move(scaling),
-                                          std::move(dependencies), std::move(evaluation), std::move(rows),
+                                          std::move(dependencies), core_evaluation(core), std::move(rows),
                                           std::move(jacobian));
 }
 
@@ -510,9 +513,6 @@ using CostCompute = std::function<double(const Core&, const Evaluation&, Eigen::
 
 std::shared_ptr<GaitCost> make_cost(std::string name, double weight, std::vector<std::string> dependencies,
                                     std::shared_ptr<const Core> core, CostCompute compute) {
-  auto evaluation = [core](const Eigen::VectorXd& w, bool jacobians) -> const Evaluation& {
-    return core->evaluate(w, jacobians);
-  };
   auto value = [core, compute](const Evaluation& e) { return compute(*core, e, nullptr); };
   auto gradient = [core, compute](const Evaluation& e, const std::string& variable_set,
                                   Eigen::Ref<Eigen::VectorXd> out) {
@@ -521,7 +521,7 @@ std::shared_ptr<GaitCost> make_cost(std::string name, double weight, std::vector
     const auto& span = core->span(variable_set);
     out = d.segment(span.offset, span.size).transpose();
   };
-  return std::make_shared<GaitCost>(std::move(name), weight, std::move(dependencies), std::move(evaluation),
+  return std::make_shared<GaitCost>(std::move(name), weight, std::move(dependencies), core_evaluation(core),
                                     std::move(value), std::move(gradient));
 }
 
