@@ -43,7 +43,7 @@ TEST(RabbitWalkingDesign, ColdStartConvergesToAGaitThatPassesEveryCheck) {
   problem.description.formulation = gaitopt::Formulation::multiple_shooting;
   const double speed = problem.description.speed;
   gaitopt::DesignOptions options;
-  options.solve.max_time = 900.0;  // measured: 73-79 s on the 2-core machine
+  options.solve.max_time = 900.0;  // measured: 34 s on the 2-core machine (Ipopt 100 iterations, SLSQP ~80 evaluations)
   const gaitopt::DesignResult design =
       gaitopt::design_gait(problem, speed, gaitopt::initial_gait(problem, speed), options, factory);
   const gaitopt::OptimiseResult& r = design.result;

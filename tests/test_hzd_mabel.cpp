@@ -296,11 +296,16 @@ TEST_F(MabelRunning, GuardGradientsAndResetJacobiansMatchFiniteDifferences) {
 }
 
 // One step, stance → flight → stance, with its liftoff and touchdown resets. The exact
-// sensitivities (CVODES, rel_tol 1e-9: within 5e-6 of rel_tol 1e-11 on these entries) against central differences of whole runs at
-// rel_tol 1e-12 (whose noise is then ~1e-8 of an entry's row at h = 1e-4), along random
-// directions within each kind of column: the physical velocities (kept consistent with the
-// stance contact), the positions, the correction memory and the parameter blocks. Directions
-// instead of every column keep the test to seconds; random weights let a wrong column show.
+// sensitivities (CVODES, rel_tol 1e-9: within 5e-6 of rel_tol 1e-11 on these entries) against
+// central differences of whole runs at rel_tol 1e-12, along random directions within each kind of
+// column: the physical velocities (kept consistent with the stance contact), the positions, the
+// correction memory and the parameter blocks. Directions instead of every column keep the test to
+// seconds; random weights let a wrong column show.
+// The difference step h = 3e-5 (relative to max(1, |z|)) is where the reference is good on both
+// of the simulator's Newton paths (one-pass and pairwise flow Jacobians, equal to roundoff): at
+// 1e-4 the curvature of the clearance integral left acc.clearance along beta 1.02e-5 off on one
+// of them with a Richardson estimate below 1e-6; at 1e-5 the runs' noise put an effort integral
+// 1.5e-5 off. Measured at 3e-5: worst resolved 5.5e-6 and 2.8e-6, 134 and 133 of 238 resolved.
 TEST_F(MabelRunning, StepSensitivitiesMatchCentralDifferencesAcrossLiftoffAndTouchdown) {
   const auto [d, x0] = start();
   const auto stop = sim::StopCondition::at_event(flight(), touchdown());
@@ -354,12 +359,12 @@ TEST_F(MabelRunning, StepSensitivitiesMatchCentralDifferencesAcrossLiftoffAndTou
   for (size_t c = 0; c < directions.size(); ++c) V.col(static_cast<Eigen::Index>(c)) = directions[c];
 
   const auto check = hzd::testing::check_step_directions(loop(), d, x0, p(), stop, exact, V, names,
-                                                         hzd::testing::tight_options(), 1e-4, 1e-4);
+                                                         hzd::testing::tight_options(), 3e-5, 1e-4);
   EXPECT_LT(check.worst_resolved, 1e-5) << check.worst_entry;
   EXPECT_LE(check.worst_excess, 0.0) << check.excess_entry;
   // Not vacuous: the differences resolve a good part of the entries to a tenth of the tolerance
-  // (measured: 62 of 237). For the others |D_h − D_2h| exceeds 1e-6 of the entry — integration
-  // noise (~1e-8 of the row's largest entry at rel_tol 1e-12 and h = 1e-4) on the smaller entries,
+  // (measured above). For the others |D_h − D_2h| exceeds 1e-6 of the entry — integration
+  // noise (~3e-8 of the row's largest entry at rel_tol 1e-12 and h = 3e-5) on the smaller entries,
   // or curvature of the step map on a scale below h — and they are held to the second bound.
   RecordProperty("resolved", check.resolved);
   RecordProperty("significant", check.significant);

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <functional>
 #include <string>
 #include <utility>
@@ -196,12 +197,27 @@ inline std::pair<DifferenceReference, DifferenceReference> ridders_reset(const s
 /// the tolerance, tolerance · |R_ij| / 10.
 struct DerivativeCheck {
   double worst_resolved = 0.0;  ///< max |A − R| / |R| over resolved entries
-  double worst_excess = -1.0;   ///< max of |A − R| − (tolerance |R| + 3 error): ≤ 0 when every entry agrees
+  double worst_excess = -1.0;   ///< max of |A − R| − (tolerance |R| + 3 error + roundoff floor): ≤ 0 when all agree
   int significant = 0;
   int resolved = 0;
   std::string where;            ///< "row i, column j" of worst_resolved
   std::string excess_where;     ///< the same for worst_excess
 };
+
+/// A difference quotient also carries the roundoff of the function's values divided by its step,
+/// which Ridders' estimate does not see: MABEL's liftoff reset (its contact solves) gives the
+/// entry at 2.7e-5 of its row a reference 2.2e-11 = 8.8e-11 of the row's largest entry away from
+/// the analytic value, which itself moves by less than 1e-17 when the state moves by 1e-15. So
+/// kReferenceRoundoff · max_k |R_ik| is allowed on top of every entry's tolerance: it matters only
+/// for entries below 3e-4 of the row's largest, and a wrong derivative is off by O(1).
+inline constexpr double kReferenceRoundoff = 3e-10;
+
+inline std::string format_number(double v) {
+  char text[32];
+  std::snprintf(text, sizeof text, "%.6g", v);
+  return text;
+}
+
 inline DerivativeCheck compare_with_reference(const Eigen::MatrixXd& analytic, const DifferenceReference& reference,
                                               double negligible, double tolerance) {
   DerivativeCheck out;
@@ -212,13 +228,13 @@ inline DerivativeCheck compare_with_reference(const Eigen::MatrixXd& analytic, c
       const double r = std::abs(R(i, j));
       if (r == 0.0 || r <= negligible * scale) continue;
       ++out.significant;
-      const double difference = std::abs(analytic(i, j) - R(i, j));
+      const double difference = std::max(0.0, std::abs(analytic(i, j) - R(i, j)) - kReferenceRoundoff * scale);
       const double excess = difference - (tolerance * r + 3.0 * reference.error(i, j));
       if (excess > out.worst_excess) {
         out.worst_excess = excess;
         out.excess_where = "row " + std::to_string(i) + ", column " + std::to_string(j) + ": analytic " +
-                           std::to_string(analytic(i, j)) + ", reference " + std::to_string(R(i, j)) + " ± " +
-                           std::to_string(reference.error(i, j));
+                           format_number(analytic(i, j)) + ", reference " + format_number(R(i, j)) + " ± " +
+                           format_number(reference.error(i, j)) + " (row scale " + format_number(scale) + ")";
       }
       if (reference.error(i, j) > 0.1 * tolerance * r) continue;
       ++out.resolved;

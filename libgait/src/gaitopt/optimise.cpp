@@ -17,9 +17,14 @@ namespace gait::gaitopt {
 namespace {
 
 // The acceptance check and the periodic refinement simulate at tolerances this much tighter than
-// the optimisation's: the 1e-6 periodicity asked for sits just above the noise of one MABEL step at
-// rel_tol 1e-8 (Newton stalls at 2e-6 there).
-constexpr double kPeriodicityToleranceFactor = 1e-2;
+// the optimisation's, so that the 1e-6 periodicity asked for is measured well above the
+// integration error. One MABEL step (design rel_tol 1e-8):
+// - at a factor of 1e-2 the step map's error is ~4e-6 (against 1e-3), and the sampled run of the
+//   check and the unsampled runs of the refinement disagree by 1.2e-6;
+// - at 1e-3 it is ~3e-7 (against 1e-4);
+// - at 1e-4 the sampled and unsampled runs agree within 1e-7, and the result is the same within
+//   5e-8 whether CVODES's Newton matrix is the one-pass or the pairwise flow Jacobian.
+constexpr double kPeriodicityToleranceFactor = 1e-4;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <set>
 #include <sstream>
+#include <type_traits>
 
 #include "gait/errors.hpp"
 
@@ -875,11 +876,12 @@ void ClosedLoop::flow_jacobians(int domain, double, const Eigen::VectorXd& x, co
         dq1[k] = A(x[n + k], N, n + k);
       }
       AffineDynamics<A> dyn1;
-      // Not differentiated_dynamics(): its Jacobians (equal to roundoff, 31 % cheaper here) move
-      // CVODES's Newton iterations onto another path, and the shipped gaits' periodicity and the
-      // step-sensitivity checks are measured at the integration noise of that path
-      // (docs/optimisation.md, "Status (session 13)").
-      I.plant->dynamics(dd.hybrid, q1, dq1, dyn1);
+      // Two directions per pass where the stack scalar holds them: 235 -> 162 µs per MABEL flow
+      // Jacobian (docs/optimisation.md, "Status (session 13)").
+      if constexpr (std::is_same_v<A, ADPlantScalar>)
+        differentiated_dynamics(*I.plant, dd.hybrid, q1, dq1, dyn1);
+      else
+        I.plant->dynamics(dd.hybrid, q1, dq1, dyn1);
       widen(dyn1);
     };
     if (N <= kMaxPlantDirections)
