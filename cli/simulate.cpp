@@ -188,7 +188,7 @@ void add_start_state(io::GaitTable& table, const hzd::ClosedLoop& loop, int doma
   const int n = robot.num_coordinates();
   for (int j = 0; j < n; ++j) {
     const auto& c = robot.coordinates[static_cast<size_t>(j)].name;
-    const std::string unit = c.rfind("p_", 0) == 0 ? "m" : "rad";
+    const std::string unit = robot.coordinate_unit(j);
     table.parameters.add("start." + loop.domain_name(domain) + ".q." + c, x[j], unit);
     table.parameters.add("start." + loop.domain_name(domain) + ".dq." + c, x[n + j], unit + "/s");
   }
@@ -247,13 +247,13 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const std:
   if (const auto* beta = layout.find_block("beta"))
     for (int i = 0; i < beta->size; ++i)
       table.event_parameters.add(beta->entry_names[static_cast<size_t>(i)].substr(5), p[beta->offset + i], "");
-  for (const auto& c : robot.coordinates) {
-    table.layout.coordinate_names.push_back(c.name);
-    table.layout.coordinate_units.push_back(c.name.rfind("p_", 0) == 0 ? "m" : "rad");
+  for (int j = 0; j < robot.num_coordinates(); ++j) {
+    table.layout.coordinate_names.push_back(robot.coordinates[static_cast<size_t>(j)].name);
+    table.layout.coordinate_units.push_back(robot.coordinate_unit(j));
   }
   for (const auto& a : robot.actuators) {
     table.layout.input_names.push_back(a.name);
-    table.layout.input_units.push_back("N m");
+    table.layout.input_units.push_back("N*m");
   }
   table.layout.stick_point_names = loop.description().stick_figure_points;
   for (const auto& dc : loop.description().domains) {

@@ -25,6 +25,23 @@ kicked=$("$gait" simulate "$problem" --steps 2 --json --perturb dq.q_Tor=0.3 bet
 [ -s "$work/run.csv" ] || fail "no CSV written"
 [ -s "$work/run.h5" ] || fail "no HDF5 written"
 again=$("$gait" simulate "$work/run.h5" --steps 2 --json) || fail "simulating the gait table exited $?"
+# A simulated gait table and a designed one share one unit rule (the robot file's: a coordinate
+# driving a length is in m, others in rad), for the layout and the start-state parameters.
+"$gait" export "$work/run.h5" -f json -o "$work/run.json" || fail "export of the simulated gait table exited $?"
+"$gait" export "$src/data/gaits/mabel_running_1.34_cold_start.h5" -f json -o "$work/designed.json" \
+  || fail "export of the shipped gait table exited $?"
+if command -v python3 >/dev/null 2>&1; then
+  python3 - "$work/run.json" "$work/designed.json" <<'PY' || fail "units of the simulated gait table"
+import json, sys
+run, designed = (json.load(open(a)) for a in sys.argv[1:3])
+for key in ["coordinate_names", "coordinate_units", "input_names", "input_units"]:
+    assert run["layout"][key] == designed["layout"][key], (key, run["layout"][key], designed["layout"][key])
+assert {"m", "rad"} <= set(run["layout"]["coordinate_units"]), run["layout"]["coordinate_units"]
+def start_units(table):  # "q.<coordinate>" -> unit, over every phase start
+    return {p["name"].split(".", 2)[2]: p["unit"] for p in table["parameters"] if p["name"].startswith("start.")}
+assert start_units(run) and start_units(run) == start_units(designed), (start_units(run), start_units(designed))
+PY
+fi
 "$gait" simulate "$problem" --perturb dq.q_Tor=-3 --json >"$work/fall.json"; rc=$?
 [ $rc -eq 1 ] || fail "a fall should exit 1, got $rc"
 
