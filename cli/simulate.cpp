@@ -280,8 +280,46 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const std:
 /// The gait table of an outer-loop run: the source's gait (its table, or the one built from the
 /// TOML gait, with the step's start state so that gait simulate can read it back), the orbit, Γ^β
 /// when it ran, the run's summary as metrics ("run.*") and its trajectory.
+/// What the outer loops did in each step k = 1 .. steps completed: the β entries Γ^β applied from
+/// the section crossing that began the step, and the γ of each Γ^γ term set at its touchdown.
+struct StepHistory {
+  std::vector<std::string> beta_names, gamma_names;
+  std::vector<Eigen::VectorXd> betas, gammas;  ///< per step, in the order of the names
+};
+
+StepHistory step_history(const analysis::PeriodicOrbit& orbit, const analysis::EventLqr* beta,
+                         const analysis::GammaController* gamma, const analysis::RunResult& run) {
+  StepHistory h;
+  if (beta != nullptr) {
+    for (int pos : beta->parameter_positions) h.beta_names.push_back(orbit.parameter_names[static_cast<size_t>(pos)]);
+    for (const Eigen::VectorXd& applied : run.betas) {
+      Eigen::VectorXd b(static_cast<Eigen::Index>(beta->parameter_positions.size()));
+      for (size_t i = 0; i < beta->parameter_positions.size(); ++i)
+        b[static_cast<Eigen::Index>(i)] = applied[beta->parameter_positions[i]];
+      h.betas.push_back(std::move(b));
+    }
+  }
+  if (gamma != nullptr) {
+    for (const auto& term : gamma->law.terms) h.gamma_names.push_back(term.name);
+    h.gammas = run.gammas;
+  }
+  return h;
+}
+
+/// One JSON object per step, {entry name: value}.
+nlohmann::json history_json(const std::vector<std::string>& names, const std::vector<Eigen::VectorXd>& values) {
+  nlohmann::json steps = nlohmann::json::array();
+  for (const Eigen::VectorXd& v : values) {
+    nlohmann::json step = nlohmann::json::object();
+    for (size_t i = 0; i < names.size(); ++i) step[names[i]] = v[static_cast<Eigen::Index>(i)];
+    steps.push_back(step);
+  }
+  return steps;
+}
+
 void write_run_table(const std::string& path, const analysis::GaitSource& source, const analysis::PeriodicOrbit& orbit,
-                     const analysis::EventLqr* beta, const analysis::RunResult& run, double simulated_time) {
+                     const analysis::EventLqr* beta, const analysis::RunResult& run, const StepHistory& history,
+                     double simulated_time) {
   const hzd::ClosedLoop& loop = *source.problem.closed_loop;
   io::GaitTable table = source.table;
   const std::string first_entry = "start." + loop.domain_name(source.start_domain) + ".q." +
@@ -302,6 +340,18 @@ void write_run_table(const std::string& path, const analysis::GaitSource& source
   metrics.add("run.final_deviation", run.final_deviation, "");
   metrics.add("run.average_speed", run.steps_run > 0 ? run.average_speed : nan, "m/s");
   metrics.add("run.simulated_time", simulated_time, "s");
+  // The per-step record: deviation d_k from the fixed point after step k (k = 0: the start), and
+  // what the outer loops applied in step k.
+  for (size_t k = 0; k < run.deviations.size(); ++k)
+    metrics.add("run.step_" + std::to_string(k) + ".deviation", run.deviations[k], "");
+  auto add_history = [&](const std::vector<std::string>& names, const std::vector<Eigen::VectorXd>& values,
+                         const std::string& prefix) {
+    for (size_t k = 0; k < values.size(); ++k)
+      for (size_t i = 0; i < names.size(); ++i)
+        metrics.add("run.step_" + std::to_string(k + 1) + "." + prefix + names[i], values[k][static_cast<Eigen::Index>(i)], "");
+  };
+  add_history(history.beta_names, history.betas, "");
+  add_history(history.gamma_names, history.gammas, "gamma.");
   table.metrics = std::move(metrics);
   table.trajectories.clear();
   add_trajectories(table, loop, run.trajectory);
@@ -365,9 +415,10 @@ int run_with_outer_loops(const SimulateOptions& o) {
   const bool fell = run.outcome == analysis::RunResult::Outcome::fell;
   double time = 0.0;
   for (double t : run.step_times) time += t;
+  const StepHistory history = step_history(orbit, beta ? &*beta : nullptr, gamma ? &*gamma : nullptr, run);
   if (!o.output.empty()) {
     if (is_gait_table(o.output))
-      write_run_table(o.output, source, orbit, beta ? &*beta : nullptr, run, time);
+      write_run_table(o.output, source, orbit, beta ? &*beta : nullptr, run, history, time);
     else
       write_csv(o.output, loop, run.trajectory, false);
   }
@@ -387,6 +438,8 @@ int run_with_outer_loops(const SimulateOptions& o) {
     j["average_speed"] = number_or_null(run.average_speed);
     j["step_lengths"] = run.step_lengths;
     j["step_times"] = run.step_times;
+    j["betas"] = history_json(history.beta_names, history.betas);
+    j["gammas"] = history_json(history.gamma_names, history.gammas);
     j["cost_of_transport"] = number_or_null(run.cost_of_transport);
     j["simulated_time"] = time;
     j["output"] = o.output;

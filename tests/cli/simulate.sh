@@ -115,6 +115,14 @@ segments = table["trajectories"]
 assert segments[0]["t"][0] == 0 and abs(segments[-1]["t"][-1] - kicked["simulated_time"]) < 1e-9
 assert all(len(s["u"]) == len(s["t"]) and len(s["u"][0]) == 4 for s in segments)
 assert "K" in table["lqr"] and again_outer["beta_gain"] == "stored", again_outer["beta_gain"]
+# The per-step record: the table's run.step_<k>.* metrics are the JSON's deviations and betas; the
+# beta that Gamma^beta applies reacts to the kick and dies away with the deviation.
+betas = kicked["betas"]
+assert len(betas) == 10 and kicked["gammas"] == [], (len(betas), kicked["gammas"])
+assert all(metrics["run.step_%d.deviation" % k] == d for k, d in enumerate(kicked["deviations"])), metrics
+assert all(metrics["run.step_%d.%s" % (k + 1, name)] == value for k, b in enumerate(betas) for name, value in b.items())
+assert "beta.torso_offset" in betas[0] and max(abs(v) for v in betas[0].values()) > 1e-4, betas[0]
+assert max(abs(v) for v in betas[-1].values()) < 0.1 * max(abs(v) for v in betas[0].values()), (betas[0], betas[-1])
 assert again_outer["outcome"] == "converged" and max(again_outer["deviations"]) < 1e-4, again_outer
 assert again["steps_completed"] == 1 and abs(again["average_speed"] - 1.34) < 0.0134, again
 assert o["outer_loops"] == "beta" and o["section"] == "sc_sd", o
