@@ -277,9 +277,6 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const std:
   io::write_gait_table(table, path);
 }
 
-/// The gait table of an outer-loop run: the source's gait (its table, or the one built from the
-/// TOML gait, with the step's start state so that gait simulate can read it back), the orbit, Γ^β
-/// when it ran, the run's summary as metrics ("run.*") and its trajectory.
 /// What the outer loops did in each step k = 1 .. steps completed: the β entries Γ^β applied from
 /// the section crossing that began the step, and the γ of each Γ^γ term set at its touchdown.
 struct StepHistory {
@@ -317,6 +314,9 @@ nlohmann::json history_json(const std::vector<std::string>& names, const std::ve
   return steps;
 }
 
+/// The gait table of an outer-loop run: the source's gait (its table, or the one built from the
+/// TOML gait, with the step's start state so that gait simulate can read it back), the orbit, Γ^β
+/// when it ran, the run's summary and per-step record as metrics ("run.*") and its trajectory.
 void write_run_table(const std::string& path, const analysis::GaitSource& source, const analysis::PeriodicOrbit& orbit,
                      const analysis::EventLqr* beta, const analysis::RunResult& run, const StepHistory& history,
                      double simulated_time) {
