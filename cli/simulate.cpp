@@ -23,6 +23,7 @@
 #include "gait/io/atomic_file.hpp"
 #include "gait/io/gait_table.hpp"
 #include "gait/io/hdf5.hpp"
+#include "gait/io/robot_layout.hpp"
 #include "gait/sim/simulate.hpp"
 
 namespace gait::cli {
@@ -247,14 +248,7 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const std:
   if (const auto* beta = layout.find_block("beta"))
     for (int i = 0; i < beta->size; ++i)
       table.event_parameters.add(beta->entry_names[static_cast<size_t>(i)].substr(5), p[beta->offset + i], "");
-  for (int j = 0; j < robot.num_coordinates(); ++j) {
-    table.layout.coordinate_names.push_back(robot.coordinates[static_cast<size_t>(j)].name);
-    table.layout.coordinate_units.push_back(robot.coordinate_unit(j));
-  }
-  for (const auto& a : robot.actuators) {
-    table.layout.input_names.push_back(a.name);
-    table.layout.input_units.push_back("N*m");
-  }
+  io::add_robot_layout(table.layout, robot);
   table.layout.stick_point_names = loop.description().stick_figure_points;
   for (const auto& dc : loop.description().domains) {
     io::Domain d;

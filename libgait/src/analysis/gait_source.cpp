@@ -10,6 +10,7 @@
 
 #include "gait/errors.hpp"
 #include "gait/io/hdf5.hpp"
+#include "gait/io/robot_layout.hpp"
 
 namespace gait::analysis {
 
@@ -182,7 +183,6 @@ GaitSource load_gait_source(const std::string& path) {
 io::GaitTable make_gait_table(const GaitSource& source) {
   const hzd::ClosedLoop& loop = *source.problem.closed_loop;
   const auto& robot = loop.plant().description();
-  const int n = robot.num_coordinates();
   const auto& layout = loop.parameter_layout();
   const Eigen::VectorXd& p = source.parameters;
   io::GaitTable t;
@@ -191,14 +191,7 @@ io::GaitTable make_gait_table(const GaitSource& source) {
   t.identity.problem_name = fs::path(source.problem.file).stem().string();
   t.identity.problem_file_text = source.problem_text;
   t.identity.created = io::utc_timestamp();
-  for (int j = 0; j < n; ++j) {
-    t.layout.coordinate_names.push_back(robot.coordinates[static_cast<size_t>(j)].name);
-    t.layout.coordinate_units.push_back(robot.coordinate_unit(j));
-  }
-  for (const auto& a : robot.actuators) {
-    t.layout.input_names.push_back(a.name);
-    t.layout.input_units.push_back("N*m");
-  }
+  io::add_robot_layout(t.layout, robot);
   for (const auto& dc : loop.description().domains) {
     const auto& vs = loop.constraint_structure(dc.hybrid_domain);
     const auto vp = loop.constraint_parameters(dc.hybrid_domain, p);

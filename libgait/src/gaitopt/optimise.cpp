@@ -10,6 +10,7 @@
 
 #include "gait/errors.hpp"
 #include "gait/gaitopt/zero_dynamics_nlp.hpp"
+#include "gait/io/robot_layout.hpp"
 #include "gait/opt/evaluator.hpp"
 
 namespace gait::gaitopt {
@@ -516,14 +517,7 @@ io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp&
       if (c[j] != 0.0 && unit[static_cast<size_t>(j)] == "m") return std::string("m");
     return std::string("rad");
   };
-  for (int j = 0; j < n; ++j) {
-    t.layout.coordinate_names.push_back(robot.coordinates[static_cast<size_t>(j)].name);
-    t.layout.coordinate_units.push_back(unit[static_cast<size_t>(j)]);
-  }
-  for (const auto& a : robot.actuators) {
-    t.layout.input_names.push_back(a.name);
-    t.layout.input_units.push_back("N*m");
-  }
+  io::add_robot_layout(t.layout, robot);
   const std::string toe = nlp.description().initial_guess.stance_toe;
   t.layout.ground_force_names = {toe + ".x", toe + ".z"};
   t.layout.ground_force_units = {"N", "N"};
