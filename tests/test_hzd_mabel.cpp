@@ -241,9 +241,15 @@ TEST_F(MabelRunning, PairwiseDifferentiatedDynamicsEqualOnePassInEveryDirection)
         // Some velocities constant: an empty derivative vector.
         dq[k] = k % 4 == 3 ? hzd::ADPlantScalar(x[n + k]) : hzd::ADPlantScalar(x[n + k], b);
       }
-      hzd::AffineDynamics<hzd::ADPlantScalar> direct, pairs;
+      hzd::AffineDynamics<hzd::ADPlantScalar> direct, pairs, direct_at_rest, both, both_at_rest;
       plant.dynamics(hybrid, q, dq, direct);
       hzd::differentiated_dynamics(plant, hybrid, q, dq, pairs);
+      // The dynamics at rest from the same passes (the spring dampers, friction, velocity products
+      // and J̇ q̇ dropped) against a call at q̇ = 0.
+      hzd::Vector<hzd::ADPlantScalar> at_rest(n);
+      for (int k = 0; k < n; ++k) at_rest[k] = hzd::ADPlantScalar(0.0, hzd::ADPlantScalar::DerType::Zero(D));
+      plant.dynamics(hybrid, q, at_rest, direct_at_rest);
+      hzd::differentiated_dynamics(plant, hybrid, q, dq, both, both_at_rest);
       auto expect_equal = [&](const auto& A, const auto& B, const std::string& what) {
         ASSERT_EQ(A.rows(), B.rows()) << what;
         ASSERT_EQ(A.cols(), B.cols()) << what;
@@ -266,6 +272,60 @@ TEST_F(MabelRunning, PairwiseDifferentiatedDynamicsEqualOnePassInEveryDirection)
       expect_equal(direct.ddq_input, pairs.ddq_input, "ddq_input");
       expect_equal(direct.lambda_drift, pairs.lambda_drift, "lambda_drift");
       expect_equal(direct.lambda_input, pairs.lambda_input, "lambda_input");
+      expect_equal(direct.ddq_drift, both.ddq_drift, "ddq_drift (with the rest state)");
+      expect_equal(direct.lambda_drift, both.lambda_drift, "lambda_drift (with the rest state)");
+      expect_equal(direct.ddq_input, both.ddq_input, "ddq_input (with the rest state)");
+      expect_equal(direct_at_rest.ddq_drift, both_at_rest.ddq_drift, "ddq_drift at rest");
+      expect_equal(direct_at_rest.ddq_input, both_at_rest.ddq_input, "ddq_input at rest");
+      expect_equal(direct_at_rest.lambda_drift, both_at_rest.lambda_drift, "lambda_drift at rest");
+      expect_equal(direct_at_rest.lambda_input, both_at_rest.lambda_input, "lambda_input at rest");
+    }
+    // The rest state is not the moving one: at this state's velocities the drifts differ.
+    Eigen::VectorXd q0 = x.head(n), dq0 = x.segment(n, n);
+    hzd::AffineDynamics<double> moving, rest;
+    plant.dynamics_and_rest(hybrid, q0, dq0, moving, rest);
+    EXPECT_GT((moving.ddq_drift - rest.ddq_drift).cwiseAbs().maxCoeff(), 1e-3) << loop().domain_name(d);
+    hzd::AffineDynamics<double> rest_alone;
+    plant.dynamics(hybrid, q0, Eigen::VectorXd::Zero(n), rest_alone);
+    const double rest_scale = std::max(1.0, rest_alone.ddq_drift.cwiseAbs().maxCoeff());
+    EXPECT_LE((rest.ddq_drift - rest_alone.ddq_drift).cwiseAbs().maxCoeff(), 1e-11 * rest_scale) << loop().domain_name(d);
+    if (rest_alone.lambda_drift.size() > 0)
+      EXPECT_LE((rest.lambda_drift - rest_alone.lambda_drift).cwiseAbs().maxCoeff(),
+                1e-11 * std::max(1.0, rest_alone.lambda_drift.cwiseAbs().maxCoeff()))
+          << loop().domain_name(d);
+  }
+}
+
+// The reset along a few directions (ClosedLoop::reset on ADLoopScalar, what the zero-dynamics
+// transcription uses) against reset_jacobians applied to the same directions.
+TEST_F(MabelRunning, ResetAlongDirectionsEqualsItsJacobiansAppliedToThem) {
+  sim::SimulationOptions o;
+  o.sample_dt = 0.01;
+  const auto r = one_step(o);
+  ASSERT_EQ(r.events.size(), 3u);
+  std::mt19937 generator(7);
+  std::uniform_real_distribution<double> weight(-1.0, 1.0);
+  const int D = 7;
+  for (const auto& ev : r.events) {
+    const Eigen::Index nx = ev.x_minus.size(), np = p().size();
+    const Eigen::MatrixXd seed_x = Eigen::MatrixXd::NullaryExpr(nx, D, [&] { return weight(generator); });
+    Eigen::MatrixXd seed_p = Eigen::MatrixXd::NullaryExpr(np, D, [&] { return weight(generator); });
+    hzd::Vector<hzd::ADLoopScalar> xa(nx), pa(np), out;
+    for (Eigen::Index i = 0; i < nx; ++i) xa[i] = hzd::ADLoopScalar(ev.x_minus[i], seed_x.row(i).transpose());
+    for (Eigen::Index j = 0; j < np; ++j) pa[j] = hzd::ADLoopScalar(p()[j], seed_p.row(j).transpose());
+    loop().reset(ev.domain_before, ev.guard, xa, pa, out);
+    Eigen::VectorXd x_plus;
+    loop().reset(ev.domain_before, ev.guard, ev.x_minus, p(), x_plus);
+    Eigen::MatrixXd dx, dp;
+    loop().reset_jacobians(ev.domain_before, ev.guard, ev.x_minus, p(), dx, dp);
+    const Eigen::MatrixXd expected = dx * seed_x + dp * seed_p;
+    const std::string name = loop().guard_name(ev.domain_before, ev.guard);
+    ASSERT_EQ(out.size(), nx) << name;
+    const double scale = std::max(1.0, expected.cwiseAbs().maxCoeff());
+    for (Eigen::Index i = 0; i < nx; ++i) {
+      EXPECT_NEAR(out[i].value(), x_plus[i], 1e-12 * std::max(1.0, std::abs(x_plus[i]))) << name << " entry " << i;
+      EXPECT_LE((hzd::ad_gradient(out[i], D) - expected.row(i).transpose()).cwiseAbs().maxCoeff(), 1e-11 * scale)
+          << name << " entry " << i;
     }
   }
 }

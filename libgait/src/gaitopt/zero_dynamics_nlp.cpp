@@ -168,8 +168,7 @@ struct ZeroDynamicsNlp::Impl {
   // The constrained dynamics at rest (q̇ = 0) and at unit phase rate.
   void plant_dynamics(const Eigen::VectorXd& q, const Eigen::VectorXd& dq, hzd::AffineDynamics<double>& at_rest,
                       hzd::AffineDynamics<double>& at_unit_rate) const {
-    cl->plant().dynamics(hybrid, q, Eigen::VectorXd::Zero(n), at_rest);
-    cl->plant().dynamics(hybrid, q, dq, at_unit_rate);
+    cl->plant().dynamics_and_rest(hybrid, q, dq, at_unit_rate, at_rest);
   }
 
   template <class T>
@@ -282,39 +281,50 @@ struct ZeroDynamicsNlp::Impl {
     const Eigen::MatrixXd q_local = K.solve(rhs);
     rhs.setZero();
     for (int i = 0; i < p; ++i) rhs(i, 1 + p + i) = 1.0;
-    // q along θ and h only: the rest-state dynamics and the held points' velocities read no more.
-    Vector<LocalScalar> q_l(n), zero_l(n);
-    for (int k = 0; k < n; ++k) {
-      q_l[k] = LocalScalar(q[k], q_local.row(k).head(Lq).transpose());
-      zero_l[k] = LocalScalar(0.0, LocalScalar::DerType::Zero(Lq));
-    }
+    // q along θ and h only: the held points' velocities read no more.
+    Vector<LocalScalar> q_l(n);
+    for (int k = 0; k < n; ++k) q_l[k] = LocalScalar(q[k], q_local.row(k).head(Lq).transpose());
     {
-      // ∂(J(q) q̇)/∂q along the inputs, q̇ held.
-      Vector<LocalScalar> dq_held(n);
-      for (int k = 0; k < n; ++k) dq_held[k] = LocalScalar(dq[k], LocalScalar::DerType::Zero(Lq));
+      // ∂(J(q) q̇)/∂q along the inputs, q̇ held: two directions per pass, as for the dynamics.
+      using Pair = hzd::ADPairScalar;
+      Vector<Pair> q2(n), dq_held(n);
+      for (int k = 0; k < n; ++k) dq_held[k] = Pair(dq[k]);
       int last_point = -1;
-      Eigen::Matrix<LocalScalar, 2, 1> v;
+      Eigen::Matrix<double, 2, Eigen::Dynamic> dv(2, Lq);
       for (size_t r = 0; r < constraints.size(); ++r) {
         if (constraints[r].kind != hzd::PlantConstraint::Kind::point) continue;
-        if (constraint_points[r] != last_point) v = cl->plant().point_velocity(constraint_points[r], q_l, dq_held);
+        if (constraint_points[r] != last_point) {
+          for (int j = 0; j < Lq; j += 2) {
+            for (int k = 0; k < n; ++k) {
+              Pair::DerType d = Pair::DerType::Zero();
+              d[0] = q_local(k, j);
+              if (j + 1 < Lq) d[1] = q_local(k, j + 1);
+              q2[k] = Pair(q[k], d);
+            }
+            const auto v = cl->plant().point_velocity(constraint_points[r], q2, dq_held);
+            for (int axis = 0; axis < 2; ++axis) {
+              dv(axis, j) = v[axis].derivatives()[0];
+              if (j + 1 < Lq) dv(axis, j + 1) = v[axis].derivatives()[1];
+            }
+          }
+        }
         last_point = constraint_points[r];
-        const Eigen::VectorXd d = hzd::ad_gradient(v[constraints[r].axis], Lq);
-        rhs.row(p + 1 + static_cast<Eigen::Index>(r)).head(Lq) = -d.transpose();
+        rhs.row(p + 1 + static_cast<Eigen::Index>(r)).head(Lq) = -dv.row(constraints[r].axis);
       }
     }
     const Eigen::MatrixXd dq_local = K.solve(rhs);
 
+    // Both dynamics from the same passes: the rest state's derivatives along h' come out zero.
     hzd::AffineDynamics<LocalScalar> at_rest, at_unit_rate;
-    hzd::differentiated_dynamics(cl->plant(), hybrid, q_l, zero_l, at_rest);
-    widen(at_rest, L);
     {
       Vector<LocalScalar> q_u(n), dq_u(n);
       for (int k = 0; k < n; ++k) {
         q_u[k] = LocalScalar(q[k], q_local.row(k).head(Lqd).transpose());
         dq_u[k] = LocalScalar(dq[k], dq_local.row(k).head(Lqd).transpose());
       }
-      hzd::differentiated_dynamics(cl->plant(), hybrid, q_u, dq_u, at_unit_rate);
+      hzd::differentiated_dynamics(cl->plant(), hybrid, q_u, dq_u, at_unit_rate, at_rest);
       widen(at_unit_rate, L);
+      widen(at_rest, L);
     }
     Vector<LocalScalar> dq_l(n), h1_l(p), h2_l(p);
     for (int k = 0; k < n; ++k) dq_l[k] = LocalScalar(dq[k], dq_local.row(k).transpose());
@@ -353,25 +363,14 @@ struct ZeroDynamicsNlp::Impl {
     return x_plus;
   }
   Vector<GlobalScalar> reset_of(const Vector<GlobalScalar>& x_minus, const Eigen::VectorXd& params) const {
-    const Eigen::Index N = x_minus.size();
-    Eigen::VectorXd value(N);
-    Eigen::MatrixXd d_minus(N, num_variables);
-    for (Eigen::Index i = 0; i < N; ++i) {
-      value[i] = x_minus[i].value();
-      d_minus.row(i) = hzd::ad_gradient(x_minus[i], num_variables).transpose();
-    }
-    Eigen::VectorXd x_plus;
-    cl->reset(domain, guard, value, params, x_plus);
-    Eigen::MatrixXd dx, dp;
-    cl->reset_jacobians(domain, guard, value, params, dx, dp);
-    Eigen::MatrixXd d_plus = dx * d_minus;
-    // The parameters in w: α and θ± (the reset's correction memory may read them).
-    d_plus.leftCols(num_alpha) += dp.middleCols(alpha_offset, num_alpha);
-    d_plus.middleCols(num_alpha, 2) += dp.middleCols(theta_offset, 2);
-    Vector<GlobalScalar> out(x_plus.size());
-    for (Eigen::Index i = 0; i < x_plus.size(); ++i)
-      out[i] = GlobalScalar(x_plus[i], GlobalScalar::DerType(d_plus.row(i).transpose()));
-    return out;
+    // The parameters in w are α and θ± (the reset's correction memory may read them).
+    Vector<GlobalScalar> p(params.size());
+    for (Eigen::Index k = 0; k < params.size(); ++k) p[k] = GlobalScalar(params[k], GlobalScalar::DerType::Zero(num_variables));
+    for (int k = 0; k < num_alpha; ++k) p[alpha_offset + k].derivatives()[k] = 1.0;
+    for (int k = 0; k < 2; ++k) p[theta_offset + k].derivatives()[num_alpha + k] = 1.0;
+    Vector<GlobalScalar> x_plus;
+    cl->reset(domain, guard, x_minus, p, x_plus);
+    return x_plus;
   }
 
   template <class S>

@@ -143,6 +143,16 @@ class HybridModelPlant final : public HybridPlant {
     auto lease = ad_pair_pool_.take();
     dynamics_t(domain, *lease, q, dq, out);
   }
+  void dynamics_and_rest(int domain, const Vector<double>& q, const Vector<double>& dq, AffineDynamics<double>& out,
+                         AffineDynamics<double>& at_rest) const override {
+    auto lease = double_pool_.take();
+    dynamics_and_rest_t(domain, *lease, q, dq, out, at_rest);
+  }
+  void dynamics_and_rest(int domain, const Vector<ADPairScalar>& q, const Vector<ADPairScalar>& dq,
+                         AffineDynamics<ADPairScalar>& out, AffineDynamics<ADPairScalar>& at_rest) const override {
+    auto lease = ad_pair_pool_.take();
+    dynamics_and_rest_t(domain, *lease, q, dq, out, at_rest);
+  }
   void reset(int domain, int guard, const Vector<double>& q, const Vector<double>& dq, Vector<double>& q_plus,
              Vector<double>& dq_plus) const override {
     auto lease = double_pool_.take();
@@ -151,6 +161,11 @@ class HybridModelPlant final : public HybridPlant {
   void reset(int domain, int guard, const Vector<ADScalar>& q, const Vector<ADScalar>& dq, Vector<ADScalar>& q_plus,
              Vector<ADScalar>& dq_plus) const override {
     auto lease = ad_pool_.take(derivative_size(q));
+    reset_t(domain, guard, *lease, q, dq, q_plus, dq_plus);
+  }
+  void reset(int domain, int guard, const Vector<ADLoopScalar>& q, const Vector<ADLoopScalar>& dq,
+             Vector<ADLoopScalar>& q_plus, Vector<ADLoopScalar>& dq_plus) const override {
+    auto lease = ad_loop_pool_.take(derivative_size(q));
     reset_t(domain, guard, *lease, q, dq, q_plus, dq_plus);
   }
   Eigen::Matrix<double, 2, 1> point_position(int point, const Vector<double>& q) const override {
@@ -180,6 +195,10 @@ class HybridModelPlant final : public HybridPlant {
                                                    const Vector<ADLoopScalar>& dq) const override {
     return velocity_t(ad_loop_pool_, point, q, dq);
   }
+  Eigen::Matrix<ADPairScalar, 2, 1> point_velocity(int point, const Vector<ADPairScalar>& q,
+                                                   const Vector<ADPairScalar>& dq) const override {
+    return velocity_t(ad_pair_pool_, point, q, dq);
+  }
   Eigen::Matrix<double, 2, Eigen::Dynamic> point_jacobian(int point, const Vector<double>& q) const override {
     auto lease = double_pool_.take();
     robot::Matrix2X<double> J;
@@ -190,7 +209,8 @@ class HybridModelPlant final : public HybridPlant {
  private:
   template <class S>
   static Eigen::Index derivative_size_of(const Vector<S>& q) {
-    if constexpr (std::is_same_v<S, double>)
+    // Workspaces of the fixed-size scalars need no sizing.
+    if constexpr (std::is_same_v<S, double> || std::is_same_v<S, ADPairScalar>)
       return 0;
     else
       return derivative_size(q);
@@ -217,6 +237,20 @@ class HybridModelPlant final : public HybridPlant {
     out.ddq_input = data.ddq_input;
     out.lambda_drift = data.lambda_drift;
     out.lambda_input = data.lambda_input;
+  }
+
+  template <class S>
+  void dynamics_and_rest_t(int domain, hybrid::HybridData<S>& data, const Vector<S>& q, const Vector<S>& dq,
+                           AffineDynamics<S>& out, AffineDynamics<S>& at_rest) const {
+    hybrid::constrained_dynamics_and_rest<S>(model_, domain, data, q, dq);
+    out.ddq_drift = data.ddq_drift;
+    out.ddq_input = data.ddq_input;
+    out.lambda_drift = data.lambda_drift;
+    out.lambda_input = data.lambda_input;
+    at_rest.ddq_drift = data.ddq_drift_at_rest;
+    at_rest.ddq_input = data.ddq_input;
+    at_rest.lambda_drift = data.lambda_drift_at_rest;
+    at_rest.lambda_input = data.lambda_input;
   }
 
   template <class S>

@@ -160,6 +160,8 @@ struct HybridData {
   MatrixX<S> ddq_input;     ///< n × m
   VectorX<S> lambda_drift;  ///< k
   MatrixX<S> lambda_input;  ///< k × m
+  VectorX<S> ddq_drift_at_rest;     ///< n, a at q̇ = 0 (constrained_dynamics_and_rest)
+  VectorX<S> lambda_drift_at_rest;  ///< k, l at q̇ = 0 (constrained_dynamics_and_rest)
   VectorX<S> ddq;           ///< n, from the overload taking u
   VectorX<S> lambda;        ///< k, from the overload taking u
 
@@ -182,6 +184,12 @@ void constraint_kinematics(const HybridModel& model, const std::vector<Constrain
 template <class S>
 void constrained_dynamics(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
                           const VectorX<S>& dq);
+/// The same, and from the same factorisation the drift at (q, 0) into data.ddq_drift_at_rest and
+/// data.lambda_drift_at_rest (the input parts do not depend on q̇): the zero-dynamics
+/// transcription needs both at every node, for the price of one solve more.
+template <class S>
+void constrained_dynamics_and_rest(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
+                                   const VectorX<S>& dq);
 /// The same at a given input u (m): also solves for data.ddq and data.lambda directly.
 template <class S>
 void constrained_dynamics(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,

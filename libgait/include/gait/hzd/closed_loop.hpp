@@ -127,6 +127,11 @@ class ClosedLoop final : public sim::HybridSystem {
              Eigen::VectorXd& x_plus) const override;
   void reset_jacobians(int domain, int guard, const Eigen::VectorXd& x_minus, const Eigen::VectorXd& p,
                        Eigen::MatrixXd& dx_plus_dx, Eigen::MatrixXd& dx_plus_dp) const override;
+  /// The reset carrying the derivatives that x⁻ and p carry (every entry the same number of
+  /// directions, at most kMaxLoopDirections): for a caller that needs the reset along a few
+  /// directions, which costs less than reset_jacobians' Jacobians in every state and parameter.
+  void reset(int domain, int guard, const Vector<ADLoopScalar>& x_minus, const Vector<ADLoopScalar>& p,
+             Vector<ADLoopScalar>& x_plus) const;
   /// "u.<actuator>", "lambda.<constraint>", "y.<output>", "ydot.<output>", "theta", "s",
   /// "s_dot", "point.<name>.x", "point.<name>.z" (stick-figure points).
   std::vector<std::string> output_names(int domain) const override;

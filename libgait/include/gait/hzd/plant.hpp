@@ -83,11 +83,22 @@ class HybridPlant {
   virtual void dynamics(int domain, const Vector<ADPairScalar>& q, const Vector<ADPairScalar>& dq,
                         AffineDynamics<ADPairScalar>& out) const = 0;
 
+  /// dynamics() at (q, q̇) and at (q, 0) together, as the zero-dynamics transcription reads both
+  /// at each node: the robot model shares the mass matrix, constraint Jacobian and factorisation.
+  /// This default calls dynamics() twice.
+  virtual void dynamics_and_rest(int domain, const Vector<double>& q, const Vector<double>& dq,
+                                 AffineDynamics<double>& out, AffineDynamics<double>& at_rest) const;
+  virtual void dynamics_and_rest(int domain, const Vector<ADPairScalar>& q, const Vector<ADPairScalar>& dq,
+                                 AffineDynamics<ADPairScalar>& out, AffineDynamics<ADPairScalar>& at_rest) const;
+
   /// Reset map of guard `guard` of `domain`: (q⁻, q̇⁻) ↦ (q⁺, q̇⁺), relabelling included.
   virtual void reset(int domain, int guard, const Vector<double>& q, const Vector<double>& dq,
                      Vector<double>& q_plus, Vector<double>& dq_plus) const = 0;
   virtual void reset(int domain, int guard, const Vector<ADScalar>& q, const Vector<ADScalar>& dq,
                      Vector<ADScalar>& q_plus, Vector<ADScalar>& dq_plus) const = 0;
+  /// The same with the stack-allocated derivative scalar (at most kMaxLoopDirections).
+  virtual void reset(int domain, int guard, const Vector<ADLoopScalar>& q, const Vector<ADLoopScalar>& dq,
+                     Vector<ADLoopScalar>& q_plus, Vector<ADLoopScalar>& dq_plus) const = 0;
 
   /// World (x, z) position and velocity of a point (index into description().points).
   virtual Eigen::Matrix<double, 2, 1> point_position(int point, const Vector<double>& q) const = 0;
@@ -102,6 +113,8 @@ class HybridPlant {
                                                             const Vector<ADPlantScalar>& dq) const = 0;
   virtual Eigen::Matrix<ADLoopScalar, 2, 1> point_velocity(int point, const Vector<ADLoopScalar>& q,
                                                            const Vector<ADLoopScalar>& dq) const = 0;
+  virtual Eigen::Matrix<ADPairScalar, 2, 1> point_velocity(int point, const Vector<ADPairScalar>& q,
+                                                           const Vector<ADPairScalar>& dq) const = 0;
   /// (x, z) Jacobian of a point position with respect to q (2 × n), for initial-state solves.
   virtual Eigen::Matrix<double, 2, Eigen::Dynamic> point_jacobian(int point, const Vector<double>& q) const = 0;
 
@@ -121,5 +134,10 @@ class HybridPlant {
 /// directions and half in the 5 and 9 of RABBIT's zero-dynamics nodes, which use it.
 void differentiated_dynamics(const HybridPlant& plant, int domain, const Vector<ADPlantScalar>& q,
                              const Vector<ADPlantScalar>& dq, AffineDynamics<ADPlantScalar>& out);
+/// The same, and the dynamics at (q, 0) with the derivatives that q carries, from the same passes
+/// (HybridPlant::dynamics_and_rest).
+void differentiated_dynamics(const HybridPlant& plant, int domain, const Vector<ADPlantScalar>& q,
+                             const Vector<ADPlantScalar>& dq, AffineDynamics<ADPlantScalar>& out,
+                             AffineDynamics<ADPlantScalar>& at_rest);
 
 }  // namespace gait::hzd

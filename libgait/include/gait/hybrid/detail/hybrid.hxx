@@ -81,18 +81,20 @@ void constraint_kinematics(const HybridModel& model, const std::vector<Constrain
   }
 }
 
+namespace detail {
+
 template <class S>
-void constrained_dynamics(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
-                          const VectorX<S>& dq) {
-  detail::require_domain(model, "constrained_dynamics", domain);
-  detail::require_state(model, "constrained_dynamics", q.size(), dq.size());
+void solve_constrained_dynamics(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
+                                const VectorX<S>& dq, bool also_at_rest) {
+  require_domain(model, "constrained_dynamics", domain);
+  require_state(model, "constrained_dynamics", q.size(), dq.size());
   const Domain& d = model.domain(domain);
   const robot::Robot& robot = model.robot();
   const Eigen::Index n = robot.num_coordinates(), k = d.num_constraints(), m = d.num_inputs();
   robot::compute_dynamics<S>(robot, data.robot, q, dq);
   constraint_kinematics<S>(model, d.constraints, data, q, dq);
-  detail::assemble_kkt<S>(data);
-  const auto lu = detail::factor_kkt<S>(data.kkt, "constrained_dynamics");
+  assemble_kkt<S>(data);
+  const auto lu = factor_kkt<S>(data.kkt, "constrained_dynamics");
 
   VectorX<S> rhs(n + k);
   rhs.head(n) = -data.robot.bias;
@@ -110,6 +112,32 @@ void constrained_dynamics(const HybridModel& model, int domain, HybridData<S>& d
   const MatrixX<S> input = lu.solve(rhs_input);
   data.ddq_input = input.topRows(n);
   data.lambda_input = input.bottomRows(k);
+
+  if (!also_at_rest) return;
+  // At q̇ = 0 the velocity products, damping, friction, J̇ q̇ and the Baumgarte velocity term
+  // vanish: H is gravity minus the springs' position forces.
+  const VectorX<S> at_rest = VectorX<S>::Constant(n, S(0.0));
+  rhs.head(n) = robot::spring_forces<S>(robot, q, at_rest) - data.robot.gravity;
+  rhs.tail(k).setConstant(S(0.0));
+  if (model.baumgarte_beta() != 0.0)
+    rhs.tail(k) -= S(model.baumgarte_beta() * model.baumgarte_beta()) * data.constraint_error;
+  const VectorX<S> rest_drift = lu.solve(rhs);
+  data.ddq_drift_at_rest = rest_drift.head(n);
+  data.lambda_drift_at_rest = rest_drift.tail(k);
+}
+
+}  // namespace detail
+
+template <class S>
+void constrained_dynamics(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
+                          const VectorX<S>& dq) {
+  detail::solve_constrained_dynamics<S>(model, domain, data, q, dq, false);
+}
+
+template <class S>
+void constrained_dynamics_and_rest(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
+                                   const VectorX<S>& dq) {
+  detail::solve_constrained_dynamics<S>(model, domain, data, q, dq, true);
 }
 
 template <class S>
@@ -226,6 +254,8 @@ extern template void constrained_dynamics<double>(const HybridModel&, int, Hybri
                                                   const VectorX<double>&);
 extern template void constrained_dynamics<double>(const HybridModel&, int, HybridData<double>&, const VectorX<double>&,
                                                   const VectorX<double>&, const VectorX<double>&);
+extern template void constrained_dynamics_and_rest<double>(const HybridModel&, int, HybridData<double>&,
+                                                          const VectorX<double>&, const VectorX<double>&);
 extern template void guard_values<double>(const HybridModel&, int, HybridData<double>&, const VectorX<double>&,
                                           const VectorX<double>&);
 extern template VectorX<double> guard_values<double>(const HybridModel&, int, HybridData<double>&,
