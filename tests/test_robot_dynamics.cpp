@@ -168,6 +168,28 @@ TEST(RobotDynamics, BiasSatisfiesLagrangesEquations) {
   }
 }
 
+// compute_dynamics shares one kinematics pass between D and H (and the gravity with the velocity
+// products); it must give what mass_matrix and bias_forces give on their own, also when its
+// workspace last held another state.
+TEST(RobotDynamics, ComputeDynamicsEqualsMassMatrixAndBiasForcesCalledAlone) {
+  for (const auto& [robot, q] : cases()) {
+    const int n = robot->num_coordinates();
+    const VectorXd dq = VectorXd::Random(n);
+    RobotData<double> shared(*robot), alone(*robot);
+    gait::robot::compute_dynamics<double>(*robot, shared, VectorXd(q + 0.1 * VectorXd::Ones(n)), VectorXd(-dq));
+    gait::robot::compute_dynamics<double>(*robot, shared, q, dq);
+    const MatrixXd D = gait::robot::mass_matrix<double>(*robot, alone, q);
+    gait::robot::bias_forces<double>(*robot, alone, q, dq);
+    EXPECT_LE((shared.mass_matrix - D).cwiseAbs().maxCoeff(), 1e-13 * D.cwiseAbs().maxCoeff()) << robot->name();
+    const double scale = 1.0 + alone.bias.cwiseAbs().maxCoeff();
+    EXPECT_LE((shared.bias - alone.bias).cwiseAbs().maxCoeff(), 1e-13 * scale) << robot->name();
+    EXPECT_LE((shared.gravity - alone.gravity).cwiseAbs().maxCoeff(), 1e-13 * scale) << robot->name();
+    EXPECT_LE((shared.coriolis - alone.coriolis).cwiseAbs().maxCoeff(), 1e-13 * scale) << robot->name();
+    // The velocity products are there (a sweep that dropped them would leave coriolis at zero).
+    EXPECT_GT(shared.coriolis.cwiseAbs().maxCoeff(), 1e-3) << robot->name();
+  }
+}
+
 TEST(RobotDynamics, MabelHipCarriesTheWholeMassAndTheBoom) {
   // Translating the hip moves every body rigidly: D(p_h, p_h) = D(p_v, p_v) = linkage mass + boom
   // translational mass, and ∂V/∂p_v = (linkage mass + boom weight mass) g (mabel.md numbers).

@@ -137,20 +137,30 @@ void acceleration_pass(const Model& model, Data<S>& data, const VectorX<S>* a, c
   }
 }
 
+/// The RNEA's sweeps from the kinematics already in data (kinematics_pass done): τ for the
+/// accelerations a (nullptr: a = 0). Without `velocities` they read the placements only and give
+/// the RNEA at v = 0, so that one kinematics pass serves the gravity and the full nonlinear effects.
 template <class S>
-void rnea_pass(const Model& model, Data<S>& data, const VectorX<S>& q, const VectorX<S>& v, const VectorX<S>* a,
-               VectorX<S>& tau) {
-  require_size("rnea", "q", model.nq(), q.size());
-  require_size("rnea", "v", model.nv(), v.size());
-  if (a != nullptr) require_size("rnea", "a", model.nv(), a->size());
-  kinematics_pass(model, data, q, &v, true);
-  acceleration_pass(model, data, a, spatial::Vec6<S>(-spatial_gravity<S>(model)), data.a_gravity);
+void rnea_sweeps(const Model& model, Data<S>& data, const VectorX<S>* a, bool velocities, VectorX<S>& tau) {
+  const spatial::Vec6<S> root(-spatial_gravity<S>(model));
+  if (velocities) {
+    acceleration_pass(model, data, a, root, data.a_gravity);
+  } else {
+    data.a_gravity[0] = root;
+    for (int i = 1; i < model.num_bodies(); ++i) {
+      const Body& body = model.body(i);
+      const auto iu = static_cast<std::size_t>(i);
+      data.a_gravity[iu] = data.parent_to_body[iu].apply_motion(data.a_gravity[static_cast<std::size_t>(body.parent)]);
+      if (a != nullptr) add_subspace_motion(data.motion_subspace[iu], *a, body.v_index, data.a_gravity[iu]);
+    }
+  }
   for (int i = 1; i < model.num_bodies(); ++i) {
     const auto iu = static_cast<std::size_t>(i);
     const Eigen::Matrix<double, 6, 6>& I = model.body(i).spatial_inertia;
+    numerics::constant_times(I, data.a_gravity[iu], data.f[iu]);
+    if (!velocities) continue;
     spatial::Vec6<S> momentum;
     numerics::constant_times(I, data.v[iu], momentum);
-    numerics::constant_times(I, data.a_gravity[iu], data.f[iu]);
     data.f[iu] += spatial::cross_force<S>(data.v[iu], momentum);
   }
   for (int i = model.num_bodies() - 1; i >= 1; --i) {
@@ -162,6 +172,20 @@ void rnea_pass(const Model& model, Data<S>& data, const VectorX<S>& q, const Vec
       data.f[static_cast<std::size_t>(body.parent)] += data.parent_to_body[iu].inverse_apply_force(data.f[iu]);
   }
 }
+
+template <class S>
+void rnea_pass(const Model& model, Data<S>& data, const VectorX<S>& q, const VectorX<S>& v, const VectorX<S>* a,
+               VectorX<S>& tau) {
+  require_size("rnea", "q", model.nq(), q.size());
+  require_size("rnea", "v", model.nv(), v.size());
+  if (a != nullptr) require_size("rnea", "a", model.nv(), a->size());
+  kinematics_pass(model, data, q, &v, true);
+  rnea_sweeps(model, data, a, true, tau);
+}
+
+/// M(q) from the placements already in data (kinematics_pass done), the rest of crba().
+template <class S>
+const MatrixX<S>& crba_from_placements(const Model& model, Data<S>& data);
 
 /// The classical acceleration of a body-fixed point from the body's spatial velocity and
 /// acceleration (body coordinates): a_lin + α × p + ω × (v_lin + ω × p), in world coordinates.
@@ -315,6 +339,13 @@ const MatrixX<S>& crba(const Model& model, Data<S>& data, const InVector<S>& q) 
   detail::require_size("crba", "q", model.nq(), q.size());
   // World placements too: callers go on to point Jacobians at the same q (a robot's boom).
   detail::kinematics_pass<S>(model, data, q, nullptr, true);
+  return detail::crba_from_placements<S>(model, data);
+}
+
+namespace detail {
+
+template <class S>
+const MatrixX<S>& crba_from_placements(const Model& model, Data<S>& data) {
   for (int i = 1; i < model.num_bodies(); ++i)
     data.composite_inertia[static_cast<std::size_t>(i)] = model.body(i).spatial_inertia.template cast<S>();
   data.M.setZero(model.nv(), model.nv());
@@ -343,6 +374,8 @@ const MatrixX<S>& crba(const Model& model, Data<S>& data, const InVector<S>& q) 
   }
   return data.M;
 }
+
+}  // namespace detail
 
 namespace detail {
 

@@ -52,9 +52,13 @@ void assemble_kkt(HybridData<S>& data) {
 template <class S>
 HybridData<S>::HybridData(const HybridModel& model) : robot(model.robot()) {}
 
+namespace detail {
+
+// constraint_kinematics; with kinematics_current, from the robot kinematics at (q, q̇) that
+// robot::compute_dynamics left in data.robot.
 template <class S>
-void constraint_kinematics(const HybridModel& model, const std::vector<Constraint>& rows, HybridData<S>& data,
-                           const VectorX<S>& q, const VectorX<S>& dq) {
+void constraint_rows(const HybridModel& model, const std::vector<Constraint>& rows, HybridData<S>& data,
+                     const VectorX<S>& q, const VectorX<S>& dq, bool kinematics_current) {
   const robot::Robot& robot = model.robot();
   const int n = robot.num_coordinates();
   const auto k = static_cast<Eigen::Index>(rows.size());
@@ -72,13 +76,24 @@ void constraint_kinematics(const HybridModel& model, const std::vector<Constrain
       continue;
     }
     if (row.point != cached_point) {
-      robot::point_kinematics<S>(robot, data.robot, q, dq, row.point, position, J, jdot_dq);
+      if (kinematics_current)
+        robot::detail::point_kinematics_from_kinematics<S>(robot, data.robot, row.point, position, J, jdot_dq);
+      else
+        robot::point_kinematics<S>(robot, data.robot, q, dq, row.point, position, J, jdot_dq);
       cached_point = row.point;
     }
     data.constraint_jacobian.row(r) = J.row(row.axis);
     data.constraint_bias[r] = jdot_dq[row.axis];
     if (row.value) data.constraint_error[r] = position[row.axis] - S(*row.value);
   }
+}
+
+}  // namespace detail
+
+template <class S>
+void constraint_kinematics(const HybridModel& model, const std::vector<Constraint>& rows, HybridData<S>& data,
+                           const VectorX<S>& q, const VectorX<S>& dq) {
+  detail::constraint_rows<S>(model, rows, data, q, dq, false);
 }
 
 namespace detail {
@@ -92,7 +107,7 @@ void solve_constrained_dynamics(const HybridModel& model, int domain, HybridData
   const robot::Robot& robot = model.robot();
   const Eigen::Index n = robot.num_coordinates(), k = d.num_constraints(), m = d.num_inputs();
   robot::compute_dynamics<S>(robot, data.robot, q, dq);
-  constraint_kinematics<S>(model, d.constraints, data, q, dq);
+  constraint_rows<S>(model, d.constraints, data, q, dq, true);
   assemble_kkt<S>(data);
   const auto lu = factor_kkt<S>(data.kkt, "constrained_dynamics");
 

@@ -107,23 +107,37 @@ Vector3<S> point_jdot_dq(const Robot& robot, RobotData<S>& data, const VectorX<S
   return dynamics::point_jdot_v<S>(robot.linkage(), data.linkage, data.q_link, data.dq_link, point);
 }
 
+namespace detail {
+
+// point_kinematics from the linkage kinematics at (q, q̇) already in data.linkage.
 template <class S>
-void point_kinematics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq, int point,
-                      Vector3<S>& position, Matrix3X<S>& J, Vector3<S>& jdot_dq) {
-  detail::require_point<S>(robot, "point_kinematics", point);
-  detail::set_linkage_state<S>(robot, data, q, dq);
+void point_kinematics_from_kinematics(const Robot& robot, RobotData<S>& data, int point, Vector3<S>& position,
+                                      Matrix3X<S>& J, Vector3<S>& jdot_dq) {
+  require_point<S>(robot, "point_kinematics", point);
   const dynamics::Model& model = robot.linkage();
-  dynamics::forward_kinematics<S>(model, data.linkage, data.q_link, data.dq_link);
   position = dynamics::point_position<S>(model, data.linkage, point);
   dynamics::detail::point_jacobian_from_placements<S>(model, data.linkage, point, data.link_jacobian);
   numerics::times_constant(data.link_jacobian, robot.transmission(), J);
   jdot_dq = dynamics::detail::point_jdot_v_from_velocities<S>(model, data.linkage, point);  // T is constant
 }
 
+}  // namespace detail
+
 template <class S>
-const MatrixX<S>& mass_matrix(const Robot& robot, RobotData<S>& data, const VectorX<S>& q) {
-  detail::set_linkage_configuration<S>(robot, data, q);
-  const MatrixX<S>& M = dynamics::crba<S>(robot.linkage(), data.linkage, data.q_link);
+void point_kinematics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq, int point,
+                      Vector3<S>& position, Matrix3X<S>& J, Vector3<S>& jdot_dq) {
+  detail::require_point<S>(robot, "point_kinematics", point);
+  detail::set_linkage_state<S>(robot, data, q, dq);
+  dynamics::forward_kinematics<S>(robot.linkage(), data.linkage, data.q_link, data.dq_link);
+  detail::point_kinematics_from_kinematics<S>(robot, data, point, position, J, jdot_dq);
+}
+
+namespace detail {
+
+// D from the linkage placements already in data.linkage (a kinematics pass at q done).
+template <class S>
+void mass_matrix_from_placements(const Robot& robot, RobotData<S>& data) {
+  const MatrixX<S>& M = dynamics::detail::crba_from_placements<S>(robot.linkage(), data.linkage);
   MatrixX<S> MT;
   numerics::times_constant(M, robot.transmission(), MT);
   numerics::constant_transpose_times(robot.transmission(), MT, data.mass_matrix);
@@ -131,11 +145,20 @@ const MatrixX<S>& mass_matrix(const Robot& robot, RobotData<S>& data, const Vect
   if (robot.description().boom && robot.description().boom->translational_mass > 0.0) {
     const BoomDescription& boom = *robot.description().boom;
     dynamics::detail::point_jacobian_from_placements<S>(robot.linkage(), data.linkage, boom.point_index,
-                                                        data.link_jacobian);  // crba's placements
+                                                        data.link_jacobian);
     Matrix3X<S> J;
     numerics::times_constant(data.link_jacobian, robot.transmission(), J);
     data.mass_matrix.noalias() += S(boom.translational_mass) * J.transpose() * J;
   }
+}
+
+}  // namespace detail
+
+template <class S>
+const MatrixX<S>& mass_matrix(const Robot& robot, RobotData<S>& data, const VectorX<S>& q) {
+  detail::set_linkage_configuration<S>(robot, data, q);
+  dynamics::detail::kinematics_pass<S>(robot.linkage(), data.linkage, data.q_link, nullptr, true);
+  detail::mass_matrix_from_placements<S>(robot, data);
   return data.mass_matrix;
 }
 
@@ -170,21 +193,21 @@ VectorX<S> friction_forces(const Robot& robot, const VectorX<S>& dq) {
   return tau;
 }
 
+namespace detail {
+
+// H and its parts from the linkage kinematics at (q, q̇) already in data.linkage (placements and
+// velocities): the gravity and the velocity products from the same pass.
 template <class S>
-const VectorX<S>& bias_forces(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq) {
-  detail::set_linkage_state<S>(robot, data, q, dq);
+void bias_forces_from_kinematics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq) {
   const dynamics::Model& model = robot.linkage();
-  // Gravity alone (v = 0), then the velocity products as the rest of the nonlinear effects.
-  const VectorX<S> zero = VectorX<S>::Zero(robot.num_linkage_coordinates());
-  numerics::constant_transpose_times(robot.transmission(), dynamics::nonlinear_effects<S>(model, data.linkage, data.q_link, zero),
-                                     data.gravity);
-  numerics::constant_transpose_times(robot.transmission(),
-                                     dynamics::nonlinear_effects<S>(model, data.linkage, data.q_link, data.dq_link),
-                                     data.coriolis);
+  VectorX<S>& link_forces = data.linkage.nle;  // G, then C v + G, as nonlinear_effects writes them
+  dynamics::detail::rnea_sweeps<S>(model, data.linkage, nullptr, false, link_forces);
+  numerics::constant_transpose_times(robot.transmission(), link_forces, data.gravity);
+  dynamics::detail::rnea_sweeps<S>(model, data.linkage, nullptr, true, link_forces);
+  numerics::constant_transpose_times(robot.transmission(), link_forces, data.coriolis);
   data.coriolis -= data.gravity;
   if (robot.description().boom) {
-    // The pass at (q, q̇) just above left the placements and velocities in data.linkage: the
-    // boom point's Jacobian and J̇ v need no kinematics pass of their own.
+    // The boom point's Jacobian and J̇ v from the same placements and velocities.
     const BoomDescription& boom = *robot.description().boom;
     dynamics::detail::point_jacobian_from_placements<S>(model, data.linkage, boom.point_index, data.link_jacobian);
     Matrix3X<S> J;
@@ -201,13 +224,25 @@ const VectorX<S>& bias_forces(const Robot& robot, RobotData<S>& data, const Vect
   data.spring = spring_forces<S>(robot, q, dq);
   data.friction = friction_forces<S>(robot, dq);
   data.bias = data.coriolis + data.gravity - data.spring - data.friction;
+}
+
+}  // namespace detail
+
+template <class S>
+const VectorX<S>& bias_forces(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq) {
+  detail::set_linkage_state<S>(robot, data, q, dq);
+  dynamics::detail::kinematics_pass<S>(robot.linkage(), data.linkage, data.q_link, &data.dq_link, true);
+  detail::bias_forces_from_kinematics<S>(robot, data, q, dq);
   return data.bias;
 }
 
 template <class S>
 void compute_dynamics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq) {
-  mass_matrix<S>(robot, data, q);
-  bias_forces<S>(robot, data, q, dq);
+  // One kinematics pass for D and H: the placements are CRBA's, the velocities the RNEA's.
+  detail::set_linkage_state<S>(robot, data, q, dq);
+  dynamics::detail::kinematics_pass<S>(robot.linkage(), data.linkage, data.q_link, &data.dq_link, true);
+  detail::bias_forces_from_kinematics<S>(robot, data, q, dq);
+  detail::mass_matrix_from_placements<S>(robot, data);
 }
 
 template <class S>
