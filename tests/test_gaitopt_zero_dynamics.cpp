@@ -194,17 +194,17 @@ std::vector<double> elevated(const std::vector<double>& c) {
   return out;
 }
 
-// RABBIT's design at Bézier degree 15 (the same initial curves, elevated): 4 × 16 + 3 = 67
-// decision variables, more than the stack derivative vectors hold.
-TEST(ZeroDynamics, RefusesDesignsWithMoreDecisionVariablesThanItsDerivativesHold) {
-  const std::string copy = test::shipped_problem_copy("rabbit_walking.toml", "gaitopt_zero_dynamics_degree");
+// A copy of RABBIT's walking problem at a higher Bézier degree, with the same initial curves
+// (elevated), so that the design has 4 × (degree + 1) + 3 decision variables.
+std::string rabbit_at_degree(int degree, const std::string& tag) {
+  const std::string copy = test::shipped_problem_copy("rabbit_walking.toml", tag);
   std::ifstream in(copy);
   std::ostringstream text;
   std::string line;
   bool in_alpha = false;
   while (std::getline(in, line)) {
     if (!line.empty() && line[0] == '[') in_alpha = line == "[initial_gait.domains.single_support.alpha]";
-    if (line == "degree = 5") line = "degree = 15";
+    if (line == "degree = 5") line = "degree = " + std::to_string(degree);
     const auto open = line.find("= [");
     if (in_alpha && open != std::string::npos) {
       std::vector<double> c;
@@ -213,8 +213,8 @@ TEST(ZeroDynamics, RefusesDesignsWithMoreDecisionVariablesThanItsDerivativesHold
         c.push_back(v);
         numbers.ignore(1);  // the comma or the closing bracket
       }
-      ASSERT_EQ(c.size(), 6u) << line;
-      while (c.size() < 16) c = elevated(c);
+      EXPECT_EQ(c.size(), 6u) << line;
+      while (c.size() < static_cast<size_t>(degree + 1)) c = elevated(c);
       std::ostringstream out;
       out << line.substr(0, open) << "= [";
       out.precision(17);
@@ -225,8 +225,13 @@ TEST(ZeroDynamics, RefusesDesignsWithMoreDecisionVariablesThanItsDerivativesHold
   }
   in.close();
   std::ofstream(copy) << text.str();
+  return copy;
+}
 
-  const gaitopt::OptimisationProblem rabbit = gaitopt::load_optimisation_problem(copy);
+// At degree 15: 67 decision variables, more than the stack derivative vectors hold.
+TEST(ZeroDynamics, RefusesDesignsWithMoreDecisionVariablesThanItsDerivativesHold) {
+  const gaitopt::OptimisationProblem rabbit =
+      gaitopt::load_optimisation_problem(rabbit_at_degree(15, "gaitopt_zero_dynamics_degree"));
   const gaitopt::GaitPoint start = gaitopt::initial_gait(rabbit, rabbit.description.speed);
   try {
     gaitopt::ZeroDynamicsNlp zd(rabbit.closed_loop, rabbit.description, rabbit.description.speed, start);
@@ -234,6 +239,29 @@ TEST(ZeroDynamics, RefusesDesignsWithMoreDecisionVariablesThanItsDerivativesHold
   } catch (const ConfigError& error) {
     EXPECT_NE(std::string(error.what()).find("this design has 67"), std::string::npos) << error.what();
   }
+}
+
+// At degree 7 (35 decision variables) the derivatives run on the larger stack vectors, RABBIT's
+// 27 on the smaller ones: both must pass the derivative check, and the elevated curves must give
+// the same step as the shipped ones.
+TEST(ZeroDynamics, DerivativesHoldOnTheLargerStackVectorsToo) {
+  const Rabbit shipped = rabbit();
+  const gaitopt::OptimisationProblem rabbit7 =
+      gaitopt::load_optimisation_problem(rabbit_at_degree(7, "gaitopt_zero_dynamics_degree7"));
+  const gaitopt::GaitPoint start = gaitopt::initial_gait(rabbit7, rabbit7.description.speed);
+  const gaitopt::ZeroDynamicsNlp zd7(rabbit7.closed_loop, rabbit7.description, rabbit7.description.speed, start, 16);
+  const gaitopt::ZeroDynamicsNlp zd5(shipped.problem.closed_loop, shipped.problem.description, shipped.speed,
+                                     shipped.initial, 16);
+  const Eigen::VectorXd w7 = zd7.encode(start), w5 = zd5.encode(shipped.initial);
+  ASSERT_EQ(w7.size(), 35);
+  ASSERT_EQ(w5.size(), 27);
+  const double cost7 = zd7.cost(w7), cost5 = zd5.cost(w5);
+  EXPECT_NEAR(cost7, cost5, 1e-9 * std::abs(cost5));
+  opt::DerivativeCheckOptions options;
+  options.tolerance = 1e-5;
+  const opt::DerivativeCheckReport report = opt::check_derivatives(zd7.problem(), w7, options);
+  EXPECT_TRUE(report.passed()) << report.to_string();
+  EXPECT_GT(report.entries_checked, 1000);
 }
 
 }  // namespace

@@ -21,8 +21,10 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // Derivatives of a node in its own few inputs (θ, h_d, h_d'/span, h_d''/span²): stack vectors.
 using LocalScalar = hzd::ADPlantScalar;
-// Derivatives in the decision variables (RABBIT: 27), on the stack: the constructor refuses designs
+// Derivatives in the decision variables (RABBIT: 27), on the stack: the smaller buffer up to 32 of
+// them (half the memory an evaluation moves), the larger up to 64; the constructor refuses designs
 // with more than hzd::kMaxLoopDirections.
+using SmallGlobalScalar = hzd::ADPlantScalar;
 using GlobalScalar = hzd::ADLoopScalar;
 
 template <class S>
@@ -89,6 +91,7 @@ template <class S>
 struct Node {
   Vector<S> q, dq;  // dq: q̇ at θ̇ = 1
   NodeDynamics<S> dynamics;
+  S clearance_height = S(0.0);  // height of the clearance point (when the design has one)
 };
 
 }  // namespace
@@ -239,12 +242,14 @@ struct ZeroDynamicsNlp::Impl {
     hzd::AffineDynamics<double> at_rest, at_unit_rate;
     plant_dynamics(q, dq, at_rest, at_unit_rate);
     node.dynamics = dynamics_at<double>(at_rest, at_unit_rate, h1, h2);
+    if (clearance_point >= 0) node.clearance_height = cl->plant().point_position(clearance_point, q)[1];
     return node;
   }
 
   // The node with derivatives in the decision variables: automatic differentiation in the node's
   // own inputs, then the chain rule through ∂(inputs)/∂w.
-  Node<GlobalScalar> node_derivatives(const Eigen::VectorXd& w, const Eigen::VectorXd& params, int j,
+  template <class G>
+  Node<G> node_derivatives(const Eigen::VectorXd& w, const Eigen::VectorXd& params, int j,
                            Eigen::VectorXd& guess) const {
     Eigen::VectorXd h, h1, h2;
     node_curve(w, j, h, h1, h2);
@@ -328,6 +333,10 @@ struct ZeroDynamicsNlp::Impl {
     }
     Vector<LocalScalar> dq_l(n), h1_l(p), h2_l(p);
     for (int k = 0; k < n; ++k) dq_l[k] = LocalScalar(dq[k], dq_local.row(k).transpose());
+    // The clearance point's height in the node's few inputs (q reads Lq of them), not in all of w:
+    // a kinematics pass in 27 directions costs more.
+    LocalScalar clearance(0.0);
+    if (clearance_point >= 0) clearance = widened(cl->plant().point_position(clearance_point, q_l)[1], L);
     widen(q_l, L);
     for (int i = 0; i < p; ++i) {
       h1_l[i] = LocalScalar(h1[i], L, 1 + p + i);
@@ -337,14 +346,14 @@ struct ZeroDynamicsNlp::Impl {
 
     const Eigen::MatrixXd global_from_local = local_to_global.transpose();
     auto lift = [&](const LocalScalar& x) {
-      return GlobalScalar(x.value(), GlobalScalar::DerType(global_from_local * hzd::ad_gradient(x, L)));
+      return G(x.value(), typename G::DerType(global_from_local * hzd::ad_gradient(x, L)));
     };
     auto lift_vector = [&](const Vector<LocalScalar>& x) {
-      Vector<GlobalScalar> out(x.size());
+      Vector<G> out(x.size());
       for (Eigen::Index i = 0; i < x.size(); ++i) out[i] = lift(x[i]);
       return out;
     };
-    Node<GlobalScalar> node;
+    Node<G> node;
     node.q = lift_vector(q_l);
     node.dq = lift_vector(dq_l);
     node.dynamics.kappa1 = lift(local.kappa1);
@@ -353,6 +362,7 @@ struct ZeroDynamicsNlp::Impl {
     node.dynamics.u2 = lift_vector(local.u2);
     node.dynamics.lambda0 = lift_vector(local.lambda0);
     node.dynamics.lambda2 = lift_vector(local.lambda2);
+    if (clearance_point >= 0) node.clearance_height = lift(clearance);
     return node;
   }
 
@@ -362,15 +372,22 @@ struct ZeroDynamicsNlp::Impl {
     cl->reset(domain, guard, x_minus, params, x_plus);
     return x_plus;
   }
-  Vector<GlobalScalar> reset_of(const Vector<GlobalScalar>& x_minus, const Eigen::VectorXd& params) const {
+  template <class G>
+  Vector<G> reset_of(const Vector<G>& x_minus, const Eigen::VectorXd& params) const {
     // The parameters in w are α and θ± (the reset's correction memory may read them).
-    Vector<GlobalScalar> p(params.size());
+    Vector<GlobalScalar> p(params.size()), x(x_minus.size()), x_plus;
     for (Eigen::Index k = 0; k < params.size(); ++k) p[k] = GlobalScalar(params[k], GlobalScalar::DerType::Zero(num_variables));
     for (int k = 0; k < num_alpha; ++k) p[alpha_offset + k].derivatives()[k] = 1.0;
     for (int k = 0; k < 2; ++k) p[theta_offset + k].derivatives()[num_alpha + k] = 1.0;
-    Vector<GlobalScalar> x_plus;
-    cl->reset(domain, guard, x_minus, p, x_plus);
-    return x_plus;
+    for (Eigen::Index i = 0; i < x.size(); ++i) x[i] = GlobalScalar(x_minus[i].value(), x_minus[i].derivatives());
+    cl->reset(domain, guard, x, p, x_plus);
+    if constexpr (std::is_same_v<G, GlobalScalar>) {
+      return x_plus;
+    } else {
+      Vector<G> out(x_plus.size());
+      for (Eigen::Index i = 0; i < x_plus.size(); ++i) out[i] = G(x_plus[i].value(), x_plus[i].derivatives());
+      return out;
+    }
   }
 
   template <class S>
@@ -395,7 +412,7 @@ struct ZeroDynamicsNlp::Impl {
       if constexpr (std::is_same_v<S, double>)
         node[static_cast<size_t>(j)] = node_values(w, params, j, guess);
       else
-        node[static_cast<size_t>(j)] = node_derivatives(w, params, j, guess);
+        node[static_cast<size_t>(j)] = node_derivatives<S>(w, params, j, guess);
     }
     Vector<S> wv(num_variables);
     for (int k = 0; k < num_variables; ++k) {
@@ -536,8 +553,7 @@ struct ZeroDynamicsNlp::Impl {
       for (int j = 1; j < J - 1; ++j) {
         const double s = nodes[j];
         const double target = 16.0 * clearance_height * s * s * (1.0 - s) * (1.0 - s);
-        const auto position = plant.point_position(clearance_point, node[static_cast<size_t>(j)].q);
-        rows[o + j - 1] = S(position[1] - target);
+        rows[o + j - 1] = S(node[static_cast<size_t>(j)].clearance_height - target);
       }
     if (const int o = group("phase_rate"); o >= 0) {
       const S scaled_span = S(min_rate * span);
@@ -598,8 +614,15 @@ struct ZeroDynamicsNlp::Impl {
   Eigen::VectorXd base_q_guess;
 
   void derivatives(const Eigen::VectorXd& w, Cache& c) const {
-    Vector<GlobalScalar> rows;
-    GlobalScalar cost;
+    if (num_variables <= hzd::kMaxPlantDirections)
+      derivatives_in<SmallGlobalScalar>(w, c);
+    else
+      derivatives_in<GlobalScalar>(w, c);
+  }
+  template <class G>
+  void derivatives_in(const Eigen::VectorXd& w, Cache& c) const {
+    Vector<G> rows;
+    G cost;
     compute(w, rows, cost, nullptr);
     c.rows.resize(num_rows);
     c.rows_jacobian.resize(num_rows, num_variables);
