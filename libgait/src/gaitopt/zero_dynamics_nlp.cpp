@@ -94,6 +94,11 @@ struct Node {
   S clearance_height = S(0.0);  // height of the clearance point (when the design has one)
 };
 
+// The nodes' configurations q and velocities per unit phase rate on the surface at one w.
+struct SurfacePoints {
+  std::vector<Eigen::VectorXd> q, dq;
+};
+
 }  // namespace
 
 struct ZeroDynamicsNlp::Impl {
@@ -132,6 +137,7 @@ struct ZeroDynamicsNlp::Impl {
 
   struct Cache {
     Eigen::VectorXd w;
+    SurfacePoints surface;
     bool has_values = false, has_jacobians = false, ok = false;
     std::string failure;
     Eigen::VectorXd rows;
@@ -229,14 +235,10 @@ struct ZeroDynamicsNlp::Impl {
     h2 = alpha * basis2.col(j) / (span * span);
   }
 
-  Node<double> node_values(const Eigen::VectorXd& w, const Eigen::VectorXd& params, int j,
-                           Eigen::VectorXd& guess) const {
+  Node<double> node_values(const Eigen::VectorXd& w, int j, const Eigen::VectorXd& q, const Eigen::VectorXd& dq) const {
     Eigen::VectorXd h, h1, h2;
     node_curve(w, j, h, h1, h2);
-    const double theta_plus = w[num_alpha], span = w[num_alpha + 1] - theta_plus;
     Node<double> node;
-    Eigen::VectorXd q, dq;
-    configuration(params, theta_plus + nodes[j] * span, guess, q, dq);
     node.q = q;
     node.dq = dq;
     hzd::AffineDynamics<double> at_rest, at_unit_rate;
@@ -249,13 +251,10 @@ struct ZeroDynamicsNlp::Impl {
   // The node with derivatives in the decision variables: automatic differentiation in the node's
   // own inputs, then the chain rule through ∂(inputs)/∂w.
   template <class G>
-  Node<G> node_derivatives(const Eigen::VectorXd& w, const Eigen::VectorXd& params, int j,
-                           Eigen::VectorXd& guess) const {
+  Node<G> node_derivatives(const Eigen::VectorXd& w, int j, const Eigen::VectorXd& q, const Eigen::VectorXd& dq) const {
     Eigen::VectorXd h, h1, h2;
     node_curve(w, j, h, h1, h2);
-    const double theta_plus = w[num_alpha], span = w[num_alpha + 1] - theta_plus;
-    Eigen::VectorXd q, dq;
-    configuration(params, theta_plus + nodes[j] * span, guess, q, dq);
+    const double span = w[num_alpha + 1] - w[num_alpha];
     const int L = num_local;
     // q reads θ and h (the first Lq inputs), q̇ also h' (the first Lqd).
     const int Lq = 1 + p, Lqd = 1 + 2 * p;
@@ -289,10 +288,25 @@ struct ZeroDynamicsNlp::Impl {
     // q along θ and h only: the held points' velocities read no more.
     Vector<LocalScalar> q_l(n);
     for (int k = 0; k < n; ++k) q_l[k] = LocalScalar(q[k], q_local.row(k).head(Lq).transpose());
+    // Point kinematics along q's Lq input directions, two per pass (as for the dynamics): q along
+    // directions j and j + 1.
+    using Pair = hzd::ADPairScalar;
+    Vector<Pair> q2(n);
+    auto seed_pair = [&](int j) {
+      for (int k = 0; k < n; ++k) {
+        Pair::DerType d = Pair::DerType::Zero();
+        d[0] = q_local(k, j);
+        if (j + 1 < Lq) d[1] = q_local(k, j + 1);
+        q2[k] = Pair(q[k], d);
+      }
+    };
+    auto store_pair = [&](const Pair& x, int j, auto&& row) {
+      row[j] = x.derivatives()[0];
+      if (j + 1 < Lq) row[j + 1] = x.derivatives()[1];
+    };
     {
-      // ∂(J(q) q̇)/∂q along the inputs, q̇ held: two directions per pass, as for the dynamics.
-      using Pair = hzd::ADPairScalar;
-      Vector<Pair> q2(n), dq_held(n);
+      // ∂(J(q) q̇)/∂q along the inputs, q̇ held.
+      Vector<Pair> dq_held(n);
       for (int k = 0; k < n; ++k) dq_held[k] = Pair(dq[k]);
       int last_point = -1;
       Eigen::Matrix<double, 2, Eigen::Dynamic> dv(2, Lq);
@@ -300,17 +314,9 @@ struct ZeroDynamicsNlp::Impl {
         if (constraints[r].kind != hzd::PlantConstraint::Kind::point) continue;
         if (constraint_points[r] != last_point) {
           for (int j = 0; j < Lq; j += 2) {
-            for (int k = 0; k < n; ++k) {
-              Pair::DerType d = Pair::DerType::Zero();
-              d[0] = q_local(k, j);
-              if (j + 1 < Lq) d[1] = q_local(k, j + 1);
-              q2[k] = Pair(q[k], d);
-            }
+            seed_pair(j);
             const auto v = cl->plant().point_velocity(constraint_points[r], q2, dq_held);
-            for (int axis = 0; axis < 2; ++axis) {
-              dv(axis, j) = v[axis].derivatives()[0];
-              if (j + 1 < Lq) dv(axis, j + 1) = v[axis].derivatives()[1];
-            }
+            for (int axis = 0; axis < 2; ++axis) store_pair(v[axis], j, dv.row(axis));
           }
         }
         last_point = constraint_points[r];
@@ -334,9 +340,19 @@ struct ZeroDynamicsNlp::Impl {
     Vector<LocalScalar> dq_l(n), h1_l(p), h2_l(p);
     for (int k = 0; k < n; ++k) dq_l[k] = LocalScalar(dq[k], dq_local.row(k).transpose());
     // The clearance point's height in the node's few inputs (q reads Lq of them), not in all of w:
-    // a kinematics pass in 27 directions costs more.
+    // a kinematics pass in 27 directions costs more, one in AD vectors of five more than in pairs.
     LocalScalar clearance(0.0);
-    if (clearance_point >= 0) clearance = widened(cl->plant().point_position(clearance_point, q_l)[1], L);
+    if (clearance_point >= 0) {
+      Eigen::RowVectorXd height = Eigen::RowVectorXd::Zero(L);
+      double value = 0.0;
+      for (int j = 0; j < Lq; j += 2) {
+        seed_pair(j);
+        const Pair z = cl->plant().point_position(clearance_point, q2)[1];
+        value = z.value();
+        store_pair(z, j, height);
+      }
+      clearance = LocalScalar(value, height.transpose());
+    }
     widen(q_l, L);
     for (int i = 0; i < p; ++i) {
       h1_l[i] = LocalScalar(h1[i], L, 1 + p + i);
@@ -399,20 +415,41 @@ struct ZeroDynamicsNlp::Impl {
   }
 
   // The whole step in scalar S (double: values; GlobalScalar: values and derivatives in w).
+  // surface: the nodes' configurations at w, used if it holds them (an earlier evaluation at the
+  // same w), else filled.
   template <class S>
-  void compute(const Eigen::VectorXd& w, Vector<S>& rows, S& cost, ZeroDynamicsStep* report) const {
+  void compute(const Eigen::VectorXd& w, Vector<S>& rows, S& cost, ZeroDynamicsStep* report,
+               SurfacePoints* surface = nullptr) const {
     using std::exp;
     using std::sqrt;
     const Eigen::VectorXd params = parameters_of(w);
     const int J = intervals + 1;
     std::vector<Node<S>> node(static_cast<size_t>(J));
+    const bool known = surface && static_cast<int>(surface->q.size()) == J;
+    if (surface && !known) {
+      surface->q.resize(static_cast<size_t>(J));
+      surface->dq.resize(static_cast<size_t>(J));
+    }
     // The first node starts from the initial gait's configuration; each next from the last.
     Eigen::VectorXd guess = base_q_guess;
+    const double theta_start = w[num_alpha], span_value = w[num_alpha + 1] - theta_start;
     for (int j = 0; j < J; ++j) {
+      const auto k = static_cast<size_t>(j);
+      Eigen::VectorXd q, dq;
+      if (known) {
+        q = surface->q[k];
+        dq = surface->dq[k];
+      } else {
+        configuration(params, theta_start + nodes[j] * span_value, guess, q, dq);
+        if (surface) {
+          surface->q[k] = q;
+          surface->dq[k] = dq;
+        }
+      }
       if constexpr (std::is_same_v<S, double>)
-        node[static_cast<size_t>(j)] = node_values(w, params, j, guess);
+        node[k] = node_values(w, j, q, dq);
       else
-        node[static_cast<size_t>(j)] = node_derivatives<S>(w, params, j, guess);
+        node[k] = node_derivatives<S>(w, j, q, dq);
     }
     Vector<S> wv(num_variables);
     for (int k = 0; k < num_variables; ++k) {
@@ -623,7 +660,7 @@ struct ZeroDynamicsNlp::Impl {
   void derivatives_in(const Eigen::VectorXd& w, Cache& c) const {
     Vector<G> rows;
     G cost;
-    compute(w, rows, cost, nullptr);
+    compute(w, rows, cost, nullptr, &c.surface);
     c.rows.resize(num_rows);
     c.rows_jacobian.resize(num_rows, num_variables);
     for (int r = 0; r < num_rows; ++r) {
@@ -638,7 +675,11 @@ struct ZeroDynamicsNlp::Impl {
     if (cache.has_values && cache.w.size() == w.size() && cache.w == w && (!jacobians || cache.has_jacobians))
       return cache;
     Cache& c = cache;
+    // The values at w found the surface's nodes by Newton's method: the derivatives reuse them.
+    SurfacePoints surface;
+    if (c.has_values && c.ok && c.w.size() == w.size() && c.w == w) surface = std::move(c.surface);
     c = Cache{};
+    c.surface = std::move(surface);
     c.w = w;
     c.has_values = true;
     c.has_jacobians = jacobians;
@@ -648,7 +689,7 @@ struct ZeroDynamicsNlp::Impl {
       } else {
         Vector<double> rows;
         double cost = 0.0;
-        compute(w, rows, cost, nullptr);
+        compute(w, rows, cost, nullptr, &c.surface);
         c.rows = rows;
         c.cost = cost;
       }

@@ -180,6 +180,9 @@ class HybridModelPlant final : public HybridPlant {
   Eigen::Matrix<ADLoopScalar, 2, 1> point_position(int point, const Vector<ADLoopScalar>& q) const override {
     return position_t(ad_loop_pool_, point, q);
   }
+  Eigen::Matrix<ADPairScalar, 2, 1> point_position(int point, const Vector<ADPairScalar>& q) const override {
+    return position_t(ad_pair_pool_, point, q);
+  }
   Eigen::Matrix<double, 2, 1> point_velocity(int point, const Vector<double>& q, const Vector<double>& dq) const override {
     return velocity_t(double_pool_, point, q, dq);
   }

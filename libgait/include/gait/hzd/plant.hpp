@@ -105,6 +105,7 @@ class HybridPlant {
   virtual Eigen::Matrix<ADScalar, 2, 1> point_position(int point, const Vector<ADScalar>& q) const = 0;
   virtual Eigen::Matrix<ADPlantScalar, 2, 1> point_position(int point, const Vector<ADPlantScalar>& q) const = 0;
   virtual Eigen::Matrix<ADLoopScalar, 2, 1> point_position(int point, const Vector<ADLoopScalar>& q) const = 0;
+  virtual Eigen::Matrix<ADPairScalar, 2, 1> point_position(int point, const Vector<ADPairScalar>& q) const = 0;
   virtual Eigen::Matrix<double, 2, 1> point_velocity(int point, const Vector<double>& q,
                                                      const Vector<double>& dq) const = 0;
   virtual Eigen::Matrix<ADScalar, 2, 1> point_velocity(int point, const Vector<ADScalar>& q,
