@@ -241,15 +241,9 @@ TEST_F(MabelRunning, PairwiseDifferentiatedDynamicsEqualOnePassInEveryDirection)
         // Some velocities constant: an empty derivative vector.
         dq[k] = k % 4 == 3 ? hzd::ADPlantScalar(x[n + k]) : hzd::ADPlantScalar(x[n + k], b);
       }
-      hzd::AffineDynamics<hzd::ADPlantScalar> direct, pairs, direct_at_rest, both, both_at_rest;
+      hzd::AffineDynamics<hzd::ADPlantScalar> direct, pairs;
       plant.dynamics(hybrid, q, dq, direct);
       hzd::differentiated_dynamics(plant, hybrid, q, dq, pairs);
-      // The dynamics at rest from the same passes (the spring dampers, friction, velocity products
-      // and J̇ q̇ dropped) against a call at q̇ = 0.
-      hzd::Vector<hzd::ADPlantScalar> at_rest(n);
-      for (int k = 0; k < n; ++k) at_rest[k] = hzd::ADPlantScalar(0.0, hzd::ADPlantScalar::DerType::Zero(D));
-      plant.dynamics(hybrid, q, at_rest, direct_at_rest);
-      hzd::differentiated_dynamics(plant, hybrid, q, dq, both, both_at_rest);
       auto expect_equal = [&](const auto& A, const auto& B, const std::string& what) {
         ASSERT_EQ(A.rows(), B.rows()) << what;
         ASSERT_EQ(A.cols(), B.cols()) << what;
@@ -272,27 +266,110 @@ TEST_F(MabelRunning, PairwiseDifferentiatedDynamicsEqualOnePassInEveryDirection)
       expect_equal(direct.ddq_input, pairs.ddq_input, "ddq_input");
       expect_equal(direct.lambda_drift, pairs.lambda_drift, "lambda_drift");
       expect_equal(direct.lambda_input, pairs.lambda_input, "lambda_input");
-      expect_equal(direct.ddq_drift, both.ddq_drift, "ddq_drift (with the rest state)");
-      expect_equal(direct.lambda_drift, both.lambda_drift, "lambda_drift (with the rest state)");
-      expect_equal(direct.ddq_input, both.ddq_input, "ddq_input (with the rest state)");
-      expect_equal(direct_at_rest.ddq_drift, both_at_rest.ddq_drift, "ddq_drift at rest");
-      expect_equal(direct_at_rest.ddq_input, both_at_rest.ddq_input, "ddq_input at rest");
-      expect_equal(direct_at_rest.lambda_drift, both_at_rest.lambda_drift, "lambda_drift at rest");
-      expect_equal(direct_at_rest.lambda_input, both_at_rest.lambda_input, "lambda_input at rest");
     }
-    // The rest state is not the moving one: at this state's velocities the drifts differ.
-    Eigen::VectorXd q0 = x.head(n), dq0 = x.segment(n, n);
+  }
+}
+
+// The dynamics at (q, q̇) and at (q, 0) from one factorisation (dynamics_and_rest: the spring
+// dampers, friction, velocity products and J̇ q̇ dropped at rest) against separate calls.
+TEST_F(MabelRunning, DynamicsAtRestFromTheSameFactorisationEqualASeparateCall) {
+  const auto states = states_in_every_domain(loop(), one_step(sampled_every_10_ms()));
+  ASSERT_EQ(states.size(), 3u);
+  const int n = loop().state_layout().num_coordinates;
+  const auto& plant = loop().plant();
+  for (const auto& [d, x] : states) {
+    const int hybrid = loop().hybrid_domain(d);
+    const Eigen::VectorXd q0 = x.head(n), dq0 = x.segment(n, n);
     hzd::AffineDynamics<double> moving, rest;
     plant.dynamics_and_rest(hybrid, q0, dq0, moving, rest);
+    // The rest state is not the moving one: at this state's velocities the drifts differ.
     EXPECT_GT((moving.ddq_drift - rest.ddq_drift).cwiseAbs().maxCoeff(), 1e-3) << loop().domain_name(d);
+    hzd::AffineDynamics<double> moving_alone;
+    plant.dynamics(hybrid, q0, dq0, moving_alone);
+    EXPECT_LE((moving.ddq_drift - moving_alone.ddq_drift).cwiseAbs().maxCoeff(),
+              1e-11 * std::max(1.0, moving_alone.ddq_drift.cwiseAbs().maxCoeff()))
+        << loop().domain_name(d);
+    EXPECT_LE((rest.ddq_input - moving_alone.ddq_input).cwiseAbs().maxCoeff(),
+              1e-11 * std::max(1.0, moving_alone.ddq_input.cwiseAbs().maxCoeff()))
+        << loop().domain_name(d);
     hzd::AffineDynamics<double> rest_alone;
     plant.dynamics(hybrid, q0, Eigen::VectorXd::Zero(n), rest_alone);
     const double rest_scale = std::max(1.0, rest_alone.ddq_drift.cwiseAbs().maxCoeff());
     EXPECT_LE((rest.ddq_drift - rest_alone.ddq_drift).cwiseAbs().maxCoeff(), 1e-11 * rest_scale) << loop().domain_name(d);
-    if (rest_alone.lambda_drift.size() > 0)
+    if (rest_alone.lambda_drift.size() > 0) {
       EXPECT_LE((rest.lambda_drift - rest_alone.lambda_drift).cwiseAbs().maxCoeff(),
                 1e-11 * std::max(1.0, rest_alone.lambda_drift.cwiseAbs().maxCoeff()))
           << loop().domain_name(d);
+    }
+  }
+}
+
+// The residual of the equations of motion (what the zero-dynamics transcription differentiates)
+// vanishes where the constrained dynamics put q̈ and λ for some inputs u, and not elsewhere; its
+// derivative in two directions at once matches central differences of its values; and
+// dynamics_matrices gives its Jacobian in q̈ and u.
+TEST_F(MabelRunning, DynamicsResidualVanishesOnTheDynamicsAndItsDerivativesMatchDifferences) {
+  const auto states = states_in_every_domain(loop(), one_step(sampled_every_10_ms()));
+  ASSERT_EQ(states.size(), 3u);
+  const int n = loop().state_layout().num_coordinates;
+  const auto& plant = loop().plant();
+  std::mt19937 generator(11);
+  std::uniform_real_distribution<double> weight(-1.0, 1.0);
+  for (const auto& [d, x] : states) {
+    const int hybrid = loop().hybrid_domain(d);
+    const std::string name = loop().domain_name(d);
+    const Eigen::VectorXd q0 = x.head(n), dq0 = x.segment(n, n);
+    hzd::AffineDynamics<double> dyn;
+    plant.dynamics(hybrid, q0, dq0, dyn);
+    const Eigen::Index m = dyn.ddq_input.cols();
+    const Eigen::VectorXd u = Eigen::VectorXd::NullaryExpr(m, [&] { return 20.0 * weight(generator); });
+    const Eigen::VectorXd ddq = dyn.ddq_drift + dyn.ddq_input * u, lambda = dyn.lambda_drift + dyn.lambda_input * u;
+    Eigen::VectorXd force, constraint;
+    plant.dynamics_residual(hybrid, q0, dq0, ddq, u, lambda, force, constraint);
+    Eigen::MatrixXd mass, input;
+    plant.dynamics_matrices(hybrid, q0, mass, input);
+    const double force_scale = (mass * ddq).cwiseAbs().maxCoeff() + (input * u).cwiseAbs().maxCoeff();
+    EXPECT_LE(force.cwiseAbs().maxCoeff(), 1e-10 * force_scale) << name;
+    ASSERT_EQ(constraint.size(), lambda.size()) << name;
+    if (constraint.size() > 0) {
+      EXPECT_LE(constraint.cwiseAbs().maxCoeff(), 1e-10 * (1.0 + ddq.cwiseAbs().maxCoeff())) << name;
+    }
+    // Off the solution by δ in q̈ the force residual is D δ.
+    const Eigen::VectorXd delta = Eigen::VectorXd::NullaryExpr(n, [&] { return weight(generator); });
+    Eigen::VectorXd force_off, constraint_off;
+    plant.dynamics_residual(hybrid, q0, dq0, Eigen::VectorXd(ddq + delta), u, lambda, force_off, constraint_off);
+    EXPECT_LE((force_off - force - mass * delta).cwiseAbs().maxCoeff(), 1e-10 * force_scale) << name;
+    EXPECT_GT((mass * delta).cwiseAbs().maxCoeff(), 1e-3) << name;
+    // Two random directions in (q, q̇) against central differences (h = 1e-6: truncation ~1e-12,
+    // roundoff ~1e-16 × scale / h). The q directions keep the domain's constraints (as the
+    // zero-dynamics surface does): a locked unilateral spring sits at its rest length, where the
+    // spring force has a kink.
+    Eigen::MatrixXd dir_q = Eigen::MatrixXd::NullaryExpr(n, 2, [&] { return weight(generator); });
+    const Eigen::MatrixXd Jc = plant.constraint_jacobian(hybrid, q0);
+    if (Jc.rows() > 0) dir_q -= Jc.transpose() * (Jc * Jc.transpose()).ldlt().solve(Jc * dir_q);
+    const Eigen::MatrixXd dir_dq = Eigen::MatrixXd::NullaryExpr(n, 2, [&] { return weight(generator); });
+    hzd::Vector<hzd::ADPairScalar> q2(n), dq2(n), ddq2(n), force2, constraint2;
+    for (int k = 0; k < n; ++k) {
+      q2[k] = hzd::ADPairScalar(q0[k], dir_q.row(k).transpose());
+      dq2[k] = hzd::ADPairScalar(dq0[k], dir_dq.row(k).transpose());
+      ddq2[k] = hzd::ADPairScalar(ddq[k]);
+    }
+    plant.dynamics_residual(hybrid, q2, dq2, ddq2, u, lambda, force2, constraint2);
+    const double h = 1e-6;
+    for (int e = 0; e < 2; ++e) {
+      Eigen::VectorXd fp, cp, fm, cm;
+      plant.dynamics_residual(hybrid, Eigen::VectorXd(q0 + h * dir_q.col(e)), Eigen::VectorXd(dq0 + h * dir_dq.col(e)),
+                              ddq, u, lambda, fp, cp);
+      plant.dynamics_residual(hybrid, Eigen::VectorXd(q0 - h * dir_q.col(e)), Eigen::VectorXd(dq0 - h * dir_dq.col(e)),
+                              ddq, u, lambda, fm, cm);
+      const Eigen::VectorXd fd_force = (fp - fm) / (2 * h), fd_constraint = (cp - cm) / (2 * h);
+      const double scale = 1.0 + fd_force.cwiseAbs().maxCoeff();
+      for (int k = 0; k < n; ++k)
+        EXPECT_NEAR(force2[k].derivatives()[e], fd_force[k], 1e-6 * scale) << name << " force " << k << " direction " << e;
+      for (Eigen::Index r = 0; r < constraint2.size(); ++r)
+        EXPECT_NEAR(constraint2[r].derivatives()[e], fd_constraint[r], 1e-6 * (1.0 + fd_constraint.cwiseAbs().maxCoeff()))
+            << name << " constraint " << r << " direction " << e;
+    }
   }
 }
 

@@ -190,6 +190,23 @@ TEST(RobotDynamics, ComputeDynamicsEqualsMassMatrixAndBiasForcesCalledAlone) {
   }
 }
 
+// The recursive inverse dynamics against the direct formula D q̈ + H (MABEL: boom, springs,
+// rotors, transmission; RABBIT: none of them).
+TEST(RobotDynamics, InverseDynamicsEqualsMassMatrixTimesAccelerationPlusBias) {
+  for (const auto& [robot, q] : cases()) {
+    const int n = robot->num_coordinates();
+    const VectorXd dq = VectorXd::Random(n), ddq = 10.0 * VectorXd::Random(n);
+    RobotData<double> data(*robot);
+    gait::robot::compute_dynamics<double>(*robot, data, q, dq);
+    const VectorXd direct = data.mass_matrix * ddq + data.bias;
+    const VectorXd recursive = gait::robot::inverse_dynamics<double>(*robot, data, q, dq, ddq);
+    EXPECT_LE((recursive - direct).cwiseAbs().maxCoeff(), 1e-11 * (1.0 + direct.cwiseAbs().maxCoeff())) << robot->name();
+    // At q̈ = 0 it is H alone.
+    const VectorXd at_rest = gait::robot::inverse_dynamics<double>(*robot, data, q, dq, VectorXd::Zero(n));
+    EXPECT_LE((at_rest - data.bias).cwiseAbs().maxCoeff(), 1e-11 * (1.0 + data.bias.cwiseAbs().maxCoeff())) << robot->name();
+  }
+}
+
 TEST(RobotDynamics, MabelHipCarriesTheWholeMassAndTheBoom) {
   // Translating the hip moves every body rigidly: D(p_h, p_h) = D(p_v, p_v) = linkage mass + boom
   // translational mass, and ∂V/∂p_v = (linkage mass + boom weight mass) g (mabel.md numbers).

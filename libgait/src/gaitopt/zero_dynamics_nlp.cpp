@@ -57,8 +57,8 @@ Vector<S> product(const Matrix<S>& A, const Vector<S>& b) {
 }
 using hzd::detail::dot;
 
-// x with its derivative vector extended by zeros to `size` directions: the robot's dynamics are
-// differentiated only in the inputs they read (q: θ and h; q̇: also h'), then joined with the rest.
+// x with its derivative vector extended by zeros to `size` directions: q is differentiated only in
+// the inputs it reads (θ and h), then joined with the rest.
 LocalScalar widened(const LocalScalar& x, Eigen::Index size) {
   LocalScalar out(x.value(), LocalScalar::DerType::Zero(size));
   const Eigen::Index k = x.derivatives().size();
@@ -67,15 +67,6 @@ LocalScalar widened(const LocalScalar& x, Eigen::Index size) {
 }
 void widen(Vector<LocalScalar>& v, Eigen::Index size) {
   for (Eigen::Index i = 0; i < v.size(); ++i) v[i] = widened(v[i], size);
-}
-void widen(Matrix<LocalScalar>& A, Eigen::Index size) {
-  for (Eigen::Index i = 0; i < A.size(); ++i) A(i) = widened(A(i), size);
-}
-void widen(hzd::AffineDynamics<LocalScalar>& d, Eigen::Index size) {
-  widen(d.ddq_drift, size);
-  widen(d.ddq_input, size);
-  widen(d.lambda_drift, size);
-  widen(d.lambda_input, size);
 }
 
 // What the dynamics give at one node: θ̈ = κ₁ θ̇² + κ₂, u = u₀ + θ̇² u₂, λ = λ₀ + θ̇² λ₂.
@@ -92,6 +83,15 @@ struct Node {
   Vector<S> q, dq;  // dq: q̇ at θ̇ = 1
   NodeDynamics<S> dynamics;
   S clearance_height = S(0.0);  // height of the clearance point (when the design has one)
+};
+
+// The motion the dynamics give at a node, at rest and at unit phase rate: q̈, u and λ.
+template <class S>
+struct NodeMotion {
+  struct State {
+    Vector<S> ddq, u, lambda;
+  };
+  State at_rest, at_unit_rate;
 };
 
 // The nodes' configurations q and velocities per unit phase rate on the surface at one w.
@@ -182,7 +182,7 @@ struct ZeroDynamicsNlp::Impl {
 
   template <class T>
   NodeDynamics<T> dynamics_at(const hzd::AffineDynamics<T>& at_rest, const hzd::AffineDynamics<T>& at_unit_rate,
-                              const Vector<T>& h1, const Vector<T>& h2) const {
+                              const Vector<T>& h1, const Vector<T>& h2, NodeMotion<T>* motion = nullptr) const {
     // ÿ = J_y q̈ + v with J_y = H − h_d' cᵀ/span and v = −h_d'' ṡ² (= −h2 at θ̇ = 1).
     Matrix<T> Jy(p, n);
     for (int i = 0; i < p; ++i)
@@ -223,6 +223,99 @@ struct ZeroDynamicsNlp::Impl {
       const T unit = T(at_unit_rate.lambda_drift[r] + force_unit[r]);
       out.lambda2[r] = T(unit - out.lambda0[r]);
     }
+    if (motion) {
+      motion->at_rest = {ddq_rest, u_rest, out.lambda0};
+      motion->at_unit_rate = {ddq_unit, u_unit, Vector<T>(out.lambda0 + out.lambda2)};
+    }
+    return out;
+  }
+
+  // The node's dynamics with derivatives in its L local inputs, by the implicit function theorem:
+  // at rest and at unit phase rate, Z = (q̈, u, λ) solves F(Z) = 0 with
+  //   F = [D q̈ + H − B u − Jᵀ λ;  J q̈ + J̇ q̇ (+ stabilisation);  J_y q̈ − h2 θ̇²],
+  // so dZ = −(∂F/∂Z)⁻¹ ∂F/∂(inputs) at Z held. ∂F/∂Z = [D −B −Jᵀ; J 0 0; J_y 0 0] is the same at
+  // rest and at unit rate (one factorisation); ∂F/∂(inputs) differentiates residuals, one
+  // inverse-dynamics pass each, instead of the mass matrix and its factorisation. q and q̇ along
+  // the inputs: q_local (n × L) and dq_local (n × L).
+  NodeDynamics<LocalScalar> dynamics_derivatives(const Eigen::VectorXd& q, const Eigen::VectorXd& dq,
+                                                 const Eigen::MatrixXd& q_local, const Eigen::MatrixXd& dq_local,
+                                                 const Eigen::VectorXd& h1, const Eigen::VectorXd& h2) const {
+    const int L = num_local, Lq = 1 + p, Lqd = 1 + 2 * p;
+    const auto& plant = cl->plant();
+    hzd::AffineDynamics<double> at_rest, at_unit_rate;
+    plant_dynamics(q, dq, at_rest, at_unit_rate);
+    NodeMotion<double> motion;
+    const NodeDynamics<double> values = dynamics_at<double>(at_rest, at_unit_rate, h1, h2, &motion);
+    const Eigen::Index c = at_rest.lambda_drift.size(), N = n + m + c;
+
+    Eigen::MatrixXd mass, input;
+    plant.dynamics_matrices(hybrid, q, mass, input);
+    const Eigen::MatrixXd Jc = plant.constraint_jacobian(hybrid, q);
+    Eigen::MatrixXd A = Eigen::MatrixXd::Zero(N, N);
+    A.topLeftCorner(n, n) = mass;
+    A.block(0, n, n, m) = -input;
+    A.block(0, n + m, n, c) = -Jc.transpose();
+    A.block(n, 0, c, n) = Jc;
+    for (int i = 0; i < p; ++i)
+      A.row(n + c + i).head(n) = structure.output_matrix.row(i) - h1[i] * structure.phase_gradient.transpose();
+
+    // ∂F/∂(inputs) at Z held: rest in the first N × L block, unit rate in the second.
+    Eigen::MatrixXd R = Eigen::MatrixXd::Zero(N, 2 * L);
+    using Pair = hzd::ADPairScalar;
+    auto residual_derivatives = [&](const typename NodeMotion<double>::State& z, bool moving, int directions,
+                                    Eigen::Index column) {
+      Vector<Pair> q2(n), dq2(n), ddq2(n), force, constraint;
+      for (int k = 0; k < n; ++k) ddq2[k] = Pair(z.ddq[k]);
+      for (int j = 0; j < directions; j += 2) {
+        for (int k = 0; k < n; ++k) {
+          Pair::DerType a = Pair::DerType::Zero(), b = Pair::DerType::Zero();
+          a[0] = q_local(k, j);
+          if (moving) b[0] = dq_local(k, j);
+          if (j + 1 < directions) {
+            a[1] = q_local(k, j + 1);
+            if (moving) b[1] = dq_local(k, j + 1);
+          }
+          q2[k] = Pair(q[k], a);
+          dq2[k] = Pair(moving ? dq[k] : 0.0, b);
+        }
+        plant.dynamics_residual(hybrid, q2, dq2, ddq2, z.u, z.lambda, force, constraint);
+        for (int e = 0; e < 2 && j + e < directions; ++e) {
+          for (int k = 0; k < n; ++k) R(k, column + j + e) = force[k].derivatives()[e];
+          for (Eigen::Index r = 0; r < c; ++r) R(n + r, column + j + e) = constraint[r].derivatives()[e];
+        }
+      }
+      // J_y q̈ − h2 θ̇²: J_y reads h' (= h1), the rest h'' (= h2).
+      const double phase_acceleration = structure.phase_gradient.dot(z.ddq);
+      for (int i = 0; i < p; ++i) {
+        R(n + c + i, column + 1 + p + i) = -phase_acceleration;
+        R(n + c + i, column + 1 + 2 * p + i) = moving ? -1.0 : 0.0;
+      }
+    };
+    residual_derivatives(motion.at_rest, false, Lq, 0);
+    residual_derivatives(motion.at_unit_rate, true, Lqd, L);
+    const Eigen::MatrixXd dZ = -Eigen::PartialPivLU<Eigen::MatrixXd>(A).solve(R);
+
+    auto scalar = [&](double value, const Eigen::RowVectorXd& derivatives) {
+      return LocalScalar(value, derivatives.transpose());
+    };
+    const Eigen::MatrixXd rest = dZ.leftCols(L), unit = dZ.rightCols(L);
+    NodeDynamics<LocalScalar> out;
+    const Eigen::RowVectorXd dkappa2 = structure.phase_gradient.transpose() * rest.topRows(n);
+    const Eigen::RowVectorXd dkappa_unit = structure.phase_gradient.transpose() * unit.topRows(n);
+    out.kappa2 = scalar(values.kappa2, dkappa2);
+    out.kappa1 = scalar(values.kappa1, dkappa_unit - dkappa2);
+    out.u0.resize(m);
+    out.u2.resize(m);
+    for (int i = 0; i < m; ++i) {
+      out.u0[i] = scalar(values.u0[i], rest.row(n + i));
+      out.u2[i] = scalar(values.u2[i], unit.row(n + i) - rest.row(n + i));
+    }
+    out.lambda0.resize(c);
+    out.lambda2.resize(c);
+    for (Eigen::Index r = 0; r < c; ++r) {
+      out.lambda0[r] = scalar(values.lambda0[r], rest.row(n + m + r));
+      out.lambda2[r] = scalar(values.lambda2[r], unit.row(n + m + r) - rest.row(n + m + r));
+    }
     return out;
   }
 
@@ -256,8 +349,8 @@ struct ZeroDynamicsNlp::Impl {
     node_curve(w, j, h, h1, h2);
     const double span = w[num_alpha + 1] - w[num_alpha];
     const int L = num_local;
-    // q reads θ and h (the first Lq inputs), q̇ also h' (the first Lqd).
-    const int Lq = 1 + p, Lqd = 1 + 2 * p;
+    // q reads θ and h (the first Lq inputs), q̇ also h'.
+    const int Lq = 1 + p;
 
     // Local inputs: θ (0), h (1..p), h1 (1+p..2p), h2 (1+2p..3p). Their derivatives in w:
     Eigen::MatrixXd local_to_global = Eigen::MatrixXd::Zero(L, num_variables);
@@ -325,19 +418,7 @@ struct ZeroDynamicsNlp::Impl {
     }
     const Eigen::MatrixXd dq_local = K.solve(rhs);
 
-    // Both dynamics from the same passes: the rest state's derivatives along h' come out zero.
-    hzd::AffineDynamics<LocalScalar> at_rest, at_unit_rate;
-    {
-      Vector<LocalScalar> q_u(n), dq_u(n);
-      for (int k = 0; k < n; ++k) {
-        q_u[k] = LocalScalar(q[k], q_local.row(k).head(Lqd).transpose());
-        dq_u[k] = LocalScalar(dq[k], dq_local.row(k).head(Lqd).transpose());
-      }
-      hzd::differentiated_dynamics(cl->plant(), hybrid, q_u, dq_u, at_unit_rate, at_rest);
-      widen(at_unit_rate, L);
-      widen(at_rest, L);
-    }
-    Vector<LocalScalar> dq_l(n), h1_l(p), h2_l(p);
+    Vector<LocalScalar> dq_l(n);
     for (int k = 0; k < n; ++k) dq_l[k] = LocalScalar(dq[k], dq_local.row(k).transpose());
     // The clearance point's height in the node's few inputs (q reads Lq of them), not in all of w:
     // a kinematics pass in 27 directions costs more, one in AD vectors of five more than in pairs.
@@ -354,11 +435,7 @@ struct ZeroDynamicsNlp::Impl {
       clearance = LocalScalar(value, height.transpose());
     }
     widen(q_l, L);
-    for (int i = 0; i < p; ++i) {
-      h1_l[i] = LocalScalar(h1[i], L, 1 + p + i);
-      h2_l[i] = LocalScalar(h2[i], L, 1 + 2 * p + i);
-    }
-    const NodeDynamics<LocalScalar> local = dynamics_at<LocalScalar>(at_rest, at_unit_rate, h1_l, h2_l);
+    const NodeDynamics<LocalScalar> local = dynamics_derivatives(q, dq, q_local, dq_local, h1, h2);
 
     const Eigen::MatrixXd global_from_local = local_to_global.transpose();
     auto lift = [&](const LocalScalar& x) {

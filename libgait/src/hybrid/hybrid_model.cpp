@@ -408,6 +408,9 @@ template void constrained_dynamics<double>(const HybridModel&, int, HybridData<d
                                            const VectorX<double>&, const VectorX<double>&);
 template void constrained_dynamics_and_rest<double>(const HybridModel&, int, HybridData<double>&,
                                                    const VectorX<double>&, const VectorX<double>&);
+template void dynamics_residual<double>(const HybridModel&, int, HybridData<double>&, const VectorX<double>&,
+                                        const VectorX<double>&, const VectorX<double>&, const Eigen::VectorXd&,
+                                        const Eigen::VectorXd&, VectorX<double>&, VectorX<double>&);
 template void guard_values<double>(const HybridModel&, int, HybridData<double>&, const VectorX<double>&,
                                    const VectorX<double>&);
 template VectorX<double> guard_values<double>(const HybridModel&, int, HybridData<double>&, const VectorX<double>&,

@@ -39,21 +39,14 @@ Eigen::MatrixXd HybridPlant::constraint_jacobian(int domain, const Vector<double
   return J;
 }
 
-namespace {
-
-template <class S>
-void dynamics_and_rest_by_two_calls(const HybridPlant& plant, int domain, const Vector<S>& q, const Vector<S>& dq,
-                                    AffineDynamics<S>& out, AffineDynamics<S>& at_rest) {
-  plant.dynamics(domain, q, dq, out);
-  Vector<S> zero(dq.size());
-  for (Eigen::Index k = 0; k < dq.size(); ++k) zero[k] = S(0.0);
-  plant.dynamics(domain, q, zero, at_rest);
+void HybridPlant::dynamics_and_rest(int domain, const Vector<double>& q, const Vector<double>& dq,
+                                    AffineDynamics<double>& out, AffineDynamics<double>& at_rest) const {
+  dynamics(domain, q, dq, out);
+  dynamics(domain, q, Vector<double>::Zero(dq.size()), at_rest);
 }
 
-// Runs the ⌈D/2⌉ passes of ADPairScalar; at_rest, if given, also gets the dynamics at (q, 0).
-void differentiate_in_pairs(const HybridPlant& plant, int domain, const Vector<ADPlantScalar>& q,
-                            const Vector<ADPlantScalar>& dq, AffineDynamics<ADPlantScalar>& out,
-                            AffineDynamics<ADPlantScalar>* at_rest) {
+void differentiated_dynamics(const HybridPlant& plant, int domain, const Vector<ADPlantScalar>& q,
+                             const Vector<ADPlantScalar>& dq, AffineDynamics<ADPlantScalar>& out) {
   const Eigen::Index n = q.size();
   Eigen::Index D = 0;
   for (Eigen::Index k = 0; k < n; ++k) D = std::max({D, q[k].derivatives().size(), dq[k].derivatives().size()});
@@ -65,17 +58,14 @@ void differentiate_in_pairs(const HybridPlant& plant, int domain, const Vector<A
     return ADPairScalar(x.value(), d);
   };
   Vector<ADPairScalar> q2(n), dq2(n);
-  AffineDynamics<ADPairScalar> pass, rest_pass;
+  AffineDynamics<ADPairScalar> pass;
   const Eigen::Index passes = std::max<Eigen::Index>(1, (D + 1) / 2);
   for (Eigen::Index j = 0; j < passes; ++j) {
     for (Eigen::Index k = 0; k < n; ++k) {
       q2[k] = pair(q[k], j);
       dq2[k] = pair(dq[k], j);
     }
-    if (at_rest)
-      plant.dynamics_and_rest(domain, q2, dq2, pass, rest_pass);
-    else
-      plant.dynamics(domain, q2, dq2, pass);
+    plant.dynamics(domain, q2, dq2, pass);
     auto gather = [&](const auto& from, auto& to) {
       if (j == 0) to.resize(from.rows(), from.cols());
       for (Eigen::Index i = 0; i < from.size(); ++i) {
@@ -83,38 +73,11 @@ void differentiate_in_pairs(const HybridPlant& plant, int domain, const Vector<A
         for (Eigen::Index c = 0; c < 2 && 2 * j + c < D; ++c) to(i).derivatives()[2 * j + c] = from(i).derivatives()[c];
       }
     };
-    auto gather_all = [&](const AffineDynamics<ADPairScalar>& from, AffineDynamics<ADPlantScalar>& to) {
-      gather(from.ddq_drift, to.ddq_drift);
-      gather(from.ddq_input, to.ddq_input);
-      gather(from.lambda_drift, to.lambda_drift);
-      gather(from.lambda_input, to.lambda_input);
-    };
-    gather_all(pass, out);
-    if (at_rest) gather_all(rest_pass, *at_rest);
+    gather(pass.ddq_drift, out.ddq_drift);
+    gather(pass.ddq_input, out.ddq_input);
+    gather(pass.lambda_drift, out.lambda_drift);
+    gather(pass.lambda_input, out.lambda_input);
   }
-}
-
-}  // namespace
-
-void HybridPlant::dynamics_and_rest(int domain, const Vector<double>& q, const Vector<double>& dq,
-                                    AffineDynamics<double>& out, AffineDynamics<double>& at_rest) const {
-  dynamics_and_rest_by_two_calls(*this, domain, q, dq, out, at_rest);
-}
-
-void HybridPlant::dynamics_and_rest(int domain, const Vector<ADPairScalar>& q, const Vector<ADPairScalar>& dq,
-                                    AffineDynamics<ADPairScalar>& out, AffineDynamics<ADPairScalar>& at_rest) const {
-  dynamics_and_rest_by_two_calls(*this, domain, q, dq, out, at_rest);
-}
-
-void differentiated_dynamics(const HybridPlant& plant, int domain, const Vector<ADPlantScalar>& q,
-                             const Vector<ADPlantScalar>& dq, AffineDynamics<ADPlantScalar>& out) {
-  differentiate_in_pairs(plant, domain, q, dq, out, nullptr);
-}
-
-void differentiated_dynamics(const HybridPlant& plant, int domain, const Vector<ADPlantScalar>& q,
-                             const Vector<ADPlantScalar>& dq, AffineDynamics<ADPlantScalar>& out,
-                             AffineDynamics<ADPlantScalar>& at_rest) {
-  differentiate_in_pairs(plant, domain, q, dq, out, &at_rest);
 }
 
 std::optional<int> StateLayout::find(const std::string& name) const {

@@ -148,10 +148,23 @@ class HybridModelPlant final : public HybridPlant {
     auto lease = double_pool_.take();
     dynamics_and_rest_t(domain, *lease, q, dq, out, at_rest);
   }
-  void dynamics_and_rest(int domain, const Vector<ADPairScalar>& q, const Vector<ADPairScalar>& dq,
-                         AffineDynamics<ADPairScalar>& out, AffineDynamics<ADPairScalar>& at_rest) const override {
+  void dynamics_residual(int domain, const Vector<double>& q, const Vector<double>& dq, const Vector<double>& ddq,
+                         const Eigen::VectorXd& u, const Eigen::VectorXd& lambda, Vector<double>& force,
+                         Vector<double>& constraint) const override {
+    auto lease = double_pool_.take();
+    hybrid::dynamics_residual<double>(model_, domain, *lease, q, dq, ddq, u, lambda, force, constraint);
+  }
+  void dynamics_residual(int domain, const Vector<ADPairScalar>& q, const Vector<ADPairScalar>& dq,
+                         const Vector<ADPairScalar>& ddq, const Eigen::VectorXd& u, const Eigen::VectorXd& lambda,
+                         Vector<ADPairScalar>& force, Vector<ADPairScalar>& constraint) const override {
     auto lease = ad_pair_pool_.take();
-    dynamics_and_rest_t(domain, *lease, q, dq, out, at_rest);
+    hybrid::dynamics_residual<ADPairScalar>(model_, domain, *lease, q, dq, ddq, u, lambda, force, constraint);
+  }
+  void dynamics_matrices(int domain, const Vector<double>& q, Eigen::MatrixXd& mass,
+                         Eigen::MatrixXd& input) const override {
+    auto lease = double_pool_.take();
+    mass = robot::mass_matrix<double>(model_.robot(), (*lease).robot, q);
+    input = model_.domain(domain).input_matrix;
   }
   void reset(int domain, int guard, const Vector<double>& q, const Vector<double>& dq, Vector<double>& q_plus,
              Vector<double>& dq_plus) const override {

@@ -124,6 +124,8 @@ template const MatrixX<double>& mass_matrix<double>(const Robot&, RobotData<doub
 template const VectorX<double>& bias_forces<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
                                                     const VectorX<double>&);
 template void compute_dynamics<double>(const Robot&, RobotData<double>&, const VectorX<double>&, const VectorX<double>&);
+template VectorX<double> inverse_dynamics<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
+                                                  const VectorX<double>&, const VectorX<double>&);
 template VectorX<double> spring_forces<double>(const Robot&, const VectorX<double>&, const VectorX<double>&);
 template VectorX<double> friction_forces<double>(const Robot&, const VectorX<double>&);
 template double kinetic_energy<double>(const Robot&, RobotData<double>&, const VectorX<double>&, const VectorX<double>&);

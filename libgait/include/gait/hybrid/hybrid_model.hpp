@@ -190,6 +190,15 @@ void constrained_dynamics(const HybridModel& model, int domain, HybridData<S>& d
 template <class S>
 void constrained_dynamics_and_rest(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
                                    const VectorX<S>& dq);
+/// The residual of the constrained equations of motion of `domain` at (q, q̇, q̈) with inputs u and
+/// constraint forces λ held: force = D q̈ + H − B u − Jᵀ λ (n) and constraint = J q̈ + J̇ q̇ plus the
+/// Baumgarte terms (k), both zero where constrained_dynamics gives q̈ and λ for u. One inverse
+/// dynamics pass and the constraint rows; no mass matrix and no factorisation, so that its
+/// derivatives give those of the dynamics (implicit function theorem) at a fraction of the cost.
+template <class S>
+void dynamics_residual(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
+                       const VectorX<S>& dq, const VectorX<S>& ddq, const Eigen::VectorXd& u,
+                       const Eigen::VectorXd& lambda, VectorX<S>& force, VectorX<S>& constraint);
 /// The same at a given input u (m): also solves for data.ddq and data.lambda directly.
 template <class S>
 void constrained_dynamics(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,

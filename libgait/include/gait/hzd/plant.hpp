@@ -88,8 +88,23 @@ class HybridPlant {
   /// This default calls dynamics() twice.
   virtual void dynamics_and_rest(int domain, const Vector<double>& q, const Vector<double>& dq,
                                  AffineDynamics<double>& out, AffineDynamics<double>& at_rest) const;
-  virtual void dynamics_and_rest(int domain, const Vector<ADPairScalar>& q, const Vector<ADPairScalar>& dq,
-                                 AffineDynamics<ADPairScalar>& out, AffineDynamics<ADPairScalar>& at_rest) const;
+
+  /// The residual of the constrained equations of motion of `domain` at (q, q̇, q̈) with the inputs
+  /// u (m) and constraint forces λ (one per constraint) held: force = D q̈ + H − B u − Jᵀ λ (n),
+  /// constraint = the constraints' acceleration J q̈ + J̇ q̇ with the model's stabilisation terms.
+  /// Both vanish where dynamics() gives q̈ and λ for u; along the directions q and q̇ carry they
+  /// give the dynamics' derivatives by the implicit function theorem, with dynamics_matrices().
+  virtual void dynamics_residual(int domain, const Vector<double>& q, const Vector<double>& dq,
+                                 const Vector<double>& ddq, const Eigen::VectorXd& u, const Eigen::VectorXd& lambda,
+                                 Vector<double>& force, Vector<double>& constraint) const = 0;
+  virtual void dynamics_residual(int domain, const Vector<ADPairScalar>& q, const Vector<ADPairScalar>& dq,
+                                 const Vector<ADPairScalar>& ddq, const Eigen::VectorXd& u,
+                                 const Eigen::VectorXd& lambda, Vector<ADPairScalar>& force,
+                                 Vector<ADPairScalar>& constraint) const = 0;
+  /// The mass matrix D(q) (n × n) and the domain's input matrix B (n × m): with
+  /// constraint_jacobian(), the residual's Jacobian in (q̈, u, λ).
+  virtual void dynamics_matrices(int domain, const Vector<double>& q, Eigen::MatrixXd& mass,
+                                 Eigen::MatrixXd& input) const = 0;
 
   /// Reset map of guard `guard` of `domain`: (q⁻, q̇⁻) ↦ (q⁺, q̇⁺), relabelling included.
   virtual void reset(int domain, int guard, const Vector<double>& q, const Vector<double>& dq,
@@ -132,13 +147,8 @@ class HybridPlant {
 /// derivative size among them; an empty derivative is a constant), computed as ⌈D/2⌉ passes in
 /// ADPairScalar. Equal to calling plant.dynamics with the ADPlantScalar arguments, to roundoff
 /// (~2e-12 of the largest entry on MABEL), at about two thirds of the cost in MABEL's 18
-/// directions and half in the 5 and 9 of RABBIT's zero-dynamics nodes, which use it.
+/// directions and half in the 5 and 9 of RABBIT's zero-dynamics nodes.
 void differentiated_dynamics(const HybridPlant& plant, int domain, const Vector<ADPlantScalar>& q,
                              const Vector<ADPlantScalar>& dq, AffineDynamics<ADPlantScalar>& out);
-/// The same, and the dynamics at (q, 0) with the derivatives that q carries, from the same passes
-/// (HybridPlant::dynamics_and_rest).
-void differentiated_dynamics(const HybridPlant& plant, int domain, const Vector<ADPlantScalar>& q,
-                             const Vector<ADPlantScalar>& dq, AffineDynamics<ADPlantScalar>& out,
-                             AffineDynamics<ADPlantScalar>& at_rest);
 
 }  // namespace gait::hzd

@@ -110,6 +110,12 @@ const VectorX<S>& bias_forces(const Robot& robot, RobotData<S>& data, const Vect
 template <class S>
 void compute_dynamics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq);
 
+/// D(q) q̈ + H(q, q̇) (n) by one recursive Newton–Euler pass (no mass matrix): the generalised
+/// forces that the inputs, springs excluded, and contact forces must supply for the accelerations q̈.
+template <class S>
+VectorX<S> inverse_dynamics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq,
+                            const VectorX<S>& ddq);
+
 /// τ_spring (n): Σ_springs c_s (−k (s − rest) − b ṡ) over engaged springs, s = c_s·q + o_s.
 template <class S>
 VectorX<S> spring_forces(const Robot& robot, const VectorX<S>& q, const VectorX<S>& dq);

@@ -156,6 +156,31 @@ void constrained_dynamics_and_rest(const HybridModel& model, int domain, HybridD
 }
 
 template <class S>
+void dynamics_residual(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
+                       const VectorX<S>& dq, const VectorX<S>& ddq, const Eigen::VectorXd& u,
+                       const Eigen::VectorXd& lambda, VectorX<S>& force, VectorX<S>& constraint) {
+  detail::require_domain(model, "dynamics_residual", domain);
+  detail::require_state(model, "dynamics_residual", q.size(), dq.size());
+  const Domain& d = model.domain(domain);
+  if (u.size() != d.num_inputs() || lambda.size() != d.num_constraints() || ddq.size() != q.size())
+    throw std::invalid_argument("dynamics_residual: domain '" + d.name + "' needs " + std::to_string(q.size()) +
+                                " accelerations, " + std::to_string(d.num_inputs()) + " inputs and " +
+                                std::to_string(d.num_constraints()) + " constraint forces");
+  force = robot::inverse_dynamics<S>(model.robot(), data.robot, q, dq, ddq);
+  // inverse_dynamics left the kinematics at (q, q̇) for the constraint rows.
+  detail::constraint_rows<S>(model, d.constraints, data, q, dq, true);
+  const Eigen::VectorXd input_force = d.input_matrix * u;
+  for (Eigen::Index i = 0; i < force.size(); ++i) force[i] -= S(input_force[i]);
+  for (Eigen::Index r = 0; r < lambda.size(); ++r)
+    for (Eigen::Index i = 0; i < force.size(); ++i) force[i] -= data.constraint_jacobian(r, i) * S(lambda[r]);
+  constraint = data.constraint_jacobian * ddq + data.constraint_bias;
+  if (model.baumgarte_alpha() != 0.0)
+    constraint.noalias() += S(2.0 * model.baumgarte_alpha()) * (data.constraint_jacobian * dq);
+  if (model.baumgarte_beta() != 0.0)
+    constraint += S(model.baumgarte_beta() * model.baumgarte_beta()) * data.constraint_error;
+}
+
+template <class S>
 void constrained_dynamics(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
                           const VectorX<S>& dq, const VectorX<S>& u) {
   constrained_dynamics<S>(model, domain, data, q, dq);
@@ -271,6 +296,9 @@ extern template void constrained_dynamics<double>(const HybridModel&, int, Hybri
                                                   const VectorX<double>&, const VectorX<double>&);
 extern template void constrained_dynamics_and_rest<double>(const HybridModel&, int, HybridData<double>&,
                                                           const VectorX<double>&, const VectorX<double>&);
+extern template void dynamics_residual<double>(const HybridModel&, int, HybridData<double>&, const VectorX<double>&,
+                                               const VectorX<double>&, const VectorX<double>&, const Eigen::VectorXd&,
+                                               const Eigen::VectorXd&, VectorX<double>&, VectorX<double>&);
 extern template void guard_values<double>(const HybridModel&, int, HybridData<double>&, const VectorX<double>&,
                                           const VectorX<double>&);
 extern template VectorX<double> guard_values<double>(const HybridModel&, int, HybridData<double>&,

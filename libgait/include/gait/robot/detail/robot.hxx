@@ -237,6 +237,39 @@ const VectorX<S>& bias_forces(const Robot& robot, RobotData<S>& data, const Vect
 }
 
 template <class S>
+VectorX<S> inverse_dynamics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq,
+                            const VectorX<S>& ddq) {
+  detail::require_size<S>("inverse_dynamics", "ddq", ddq.size(), robot.num_coordinates());
+  detail::set_linkage_state<S>(robot, data, q, dq);
+  const dynamics::Model& model = robot.linkage();
+  dynamics::detail::kinematics_pass<S>(model, data.linkage, data.q_link, &data.dq_link, true);
+  VectorX<S> ddq_link;
+  numerics::constant_times(robot.transmission(), ddq, ddq_link);
+  dynamics::detail::rnea_sweeps<S>(model, data.linkage, &ddq_link, true, data.linkage.tau);
+  VectorX<S> tau;
+  numerics::constant_transpose_times(robot.transmission(), data.linkage.tau, tau);
+  VectorX<S> rotor;
+  numerics::constant_times(robot.rotor_inertia(), ddq, rotor);
+  tau += rotor;
+  if (robot.description().boom) {
+    // Jᵀ (m_t p̈ − m_w g): the boom's translational inertia at its point and its weight.
+    const BoomDescription& boom = *robot.description().boom;
+    dynamics::detail::point_jacobian_from_placements<S>(model, data.linkage, boom.point_index, data.link_jacobian);
+    Matrix3X<S> J;
+    numerics::times_constant(data.link_jacobian, robot.transmission(), J);
+    Vector3<S> force = -(boom.weight_mass * model.gravity()).template cast<S>();
+    if (boom.translational_mass > 0.0) {
+      const Vector3<S> acceleration =
+          J * ddq + dynamics::detail::point_jdot_v_from_velocities<S>(model, data.linkage, boom.point_index);
+      force += S(boom.translational_mass) * acceleration;
+    }
+    tau.noalias() += J.transpose() * force;
+  }
+  tau -= spring_forces<S>(robot, q, dq) + friction_forces<S>(robot, dq);
+  return tau;
+}
+
+template <class S>
 void compute_dynamics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq) {
   // One kinematics pass for D and H: the placements are CRBA's, the velocities the RNEA's.
   detail::set_linkage_state<S>(robot, data, q, dq);
@@ -291,6 +324,8 @@ extern template struct RobotData<double>;
 extern template const MatrixX<double>& mass_matrix<double>(const Robot&, RobotData<double>&, const VectorX<double>&);
 extern template const VectorX<double>& bias_forces<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
                                                            const VectorX<double>&);
+extern template VectorX<double> inverse_dynamics<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
+                                                         const VectorX<double>&, const VectorX<double>&);
 extern template void compute_dynamics<double>(const Robot&, RobotData<double>&, const VectorX<double>&,
                                               const VectorX<double>&);
 extern template VectorX<double> spring_forces<double>(const Robot&, const VectorX<double>&, const VectorX<double>&);
