@@ -94,9 +94,16 @@ struct NodeMotion {
   State at_rest, at_unit_rate;
 };
 
-// The nodes' configurations q and velocities per unit phase rate on the surface at one w.
+// A node on the surface at one w: its configuration, its velocity per unit phase rate and, once
+// solved, its dynamics.
+struct SurfaceNode {
+  Eigen::VectorXd q, dq;
+  bool solved = false;
+  NodeMotion<double> motion;
+  NodeDynamics<double> values;
+};
 struct SurfacePoints {
-  std::vector<Eigen::VectorXd> q, dq;
+  std::vector<SurfaceNode> nodes;
 };
 
 }  // namespace
@@ -237,16 +244,15 @@ struct ZeroDynamicsNlp::Impl {
   // rest and at unit rate (one factorisation); ∂F/∂(inputs) differentiates residuals, one
   // inverse-dynamics pass each, instead of the mass matrix and its factorisation. q and q̇ along
   // the inputs: q_local (n × L) and dq_local (n × L).
-  NodeDynamics<LocalScalar> dynamics_derivatives(const Eigen::VectorXd& q, const Eigen::VectorXd& dq,
-                                                 const Eigen::MatrixXd& q_local, const Eigen::MatrixXd& dq_local,
-                                                 const Eigen::VectorXd& h1, const Eigen::VectorXd& h2) const {
+  NodeDynamics<LocalScalar> dynamics_derivatives(const SurfaceNode& at, const Eigen::MatrixXd& q_local,
+                                                 const Eigen::MatrixXd& dq_local, const Eigen::VectorXd& h1) const {
     const int L = num_local, Lq = 1 + p, Lqd = 1 + 2 * p;
     const auto& plant = cl->plant();
-    hzd::AffineDynamics<double> at_rest, at_unit_rate;
-    plant_dynamics(q, dq, at_rest, at_unit_rate);
-    NodeMotion<double> motion;
-    const NodeDynamics<double> values = dynamics_at<double>(at_rest, at_unit_rate, h1, h2, &motion);
-    const Eigen::Index c = at_rest.lambda_drift.size(), N = n + m + c;
+    const Eigen::VectorXd& q = at.q;
+    const Eigen::VectorXd& dq = at.dq;
+    const NodeMotion<double>& motion = at.motion;
+    const NodeDynamics<double>& values = at.values;
+    const Eigen::Index c = values.lambda0.size(), N = n + m + c;
 
     Eigen::MatrixXd mass, input;
     plant.dynamics_matrices(hybrid, q, mass, input);
@@ -328,25 +334,36 @@ struct ZeroDynamicsNlp::Impl {
     h2 = alpha * basis2.col(j) / (span * span);
   }
 
-  Node<double> node_values(const Eigen::VectorXd& w, int j, const Eigen::VectorXd& q, const Eigen::VectorXd& dq) const {
+  // The node's dynamics at its configuration, once per w.
+  void solve_node(SurfaceNode& at, const Eigen::VectorXd& h1, const Eigen::VectorXd& h2) const {
+    if (at.solved) return;
+    hzd::AffineDynamics<double> at_rest, at_unit_rate;
+    plant_dynamics(at.q, at.dq, at_rest, at_unit_rate);
+    at.values = dynamics_at<double>(at_rest, at_unit_rate, h1, h2, &at.motion);
+    at.solved = true;
+  }
+
+  Node<double> node_values(const Eigen::VectorXd& w, int j, SurfaceNode& at) const {
     Eigen::VectorXd h, h1, h2;
     node_curve(w, j, h, h1, h2);
     Node<double> node;
-    node.q = q;
-    node.dq = dq;
-    hzd::AffineDynamics<double> at_rest, at_unit_rate;
-    plant_dynamics(q, dq, at_rest, at_unit_rate);
-    node.dynamics = dynamics_at<double>(at_rest, at_unit_rate, h1, h2);
-    if (clearance_point >= 0) node.clearance_height = cl->plant().point_position(clearance_point, q)[1];
+    node.q = at.q;
+    node.dq = at.dq;
+    solve_node(at, h1, h2);
+    node.dynamics = at.values;
+    if (clearance_point >= 0) node.clearance_height = cl->plant().point_position(clearance_point, at.q)[1];
     return node;
   }
 
   // The node with derivatives in the decision variables: automatic differentiation in the node's
   // own inputs, then the chain rule through ∂(inputs)/∂w.
   template <class G>
-  Node<G> node_derivatives(const Eigen::VectorXd& w, int j, const Eigen::VectorXd& q, const Eigen::VectorXd& dq) const {
+  Node<G> node_derivatives(const Eigen::VectorXd& w, int j, SurfaceNode& at) const {
+    const Eigen::VectorXd& q = at.q;
+    const Eigen::VectorXd& dq = at.dq;
     Eigen::VectorXd h, h1, h2;
     node_curve(w, j, h, h1, h2);
+    solve_node(at, h1, h2);
     const double span = w[num_alpha + 1] - w[num_alpha];
     const int L = num_local;
     // q reads θ and h (the first Lq inputs), q̇ also h'.
@@ -435,7 +452,7 @@ struct ZeroDynamicsNlp::Impl {
       clearance = LocalScalar(value, height.transpose());
     }
     widen(q_l, L);
-    const NodeDynamics<LocalScalar> local = dynamics_derivatives(q, dq, q_local, dq_local, h1, h2);
+    const NodeDynamics<LocalScalar> local = dynamics_derivatives(at, q_local, dq_local, h1);
 
     const Eigen::MatrixXd global_from_local = local_to_global.transpose();
     auto lift = [&](const LocalScalar& x) {
@@ -492,8 +509,8 @@ struct ZeroDynamicsNlp::Impl {
   }
 
   // The whole step in scalar S (double: values; GlobalScalar: values and derivatives in w).
-  // surface: the nodes' configurations at w, used if it holds them (an earlier evaluation at the
-  // same w), else filled.
+  // surface: the nodes on the surface at w (configurations and dynamics), used if it holds them
+  // (an earlier evaluation at the same w), else filled.
   template <class S>
   void compute(const Eigen::VectorXd& w, Vector<S>& rows, S& cost, ZeroDynamicsStep* report,
                SurfacePoints* surface = nullptr) const {
@@ -502,31 +519,21 @@ struct ZeroDynamicsNlp::Impl {
     const Eigen::VectorXd params = parameters_of(w);
     const int J = intervals + 1;
     std::vector<Node<S>> node(static_cast<size_t>(J));
-    const bool known = surface && static_cast<int>(surface->q.size()) == J;
-    if (surface && !known) {
-      surface->q.resize(static_cast<size_t>(J));
-      surface->dq.resize(static_cast<size_t>(J));
-    }
+    SurfacePoints own;
+    if (!surface) surface = &own;
+    const bool known = static_cast<int>(surface->nodes.size()) == J;
+    if (!known) surface->nodes.assign(static_cast<size_t>(J), SurfaceNode{});
     // The first node starts from the initial gait's configuration; each next from the last.
     Eigen::VectorXd guess = base_q_guess;
     const double theta_start = w[num_alpha], span_value = w[num_alpha + 1] - theta_start;
     for (int j = 0; j < J; ++j) {
       const auto k = static_cast<size_t>(j);
-      Eigen::VectorXd q, dq;
-      if (known) {
-        q = surface->q[k];
-        dq = surface->dq[k];
-      } else {
-        configuration(params, theta_start + nodes[j] * span_value, guess, q, dq);
-        if (surface) {
-          surface->q[k] = q;
-          surface->dq[k] = dq;
-        }
-      }
+      SurfaceNode& at = surface->nodes[k];
+      if (!known) configuration(params, theta_start + nodes[j] * span_value, guess, at.q, at.dq);
       if constexpr (std::is_same_v<S, double>)
-        node[k] = node_values(w, j, q, dq);
+        node[k] = node_values(w, j, at);
       else
-        node[k] = node_derivatives<S>(w, j, q, dq);
+        node[k] = node_derivatives<S>(w, j, at);
     }
     Vector<S> wv(num_variables);
     for (int k = 0; k < num_variables; ++k) {
