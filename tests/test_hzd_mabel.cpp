@@ -334,6 +334,20 @@ TEST_F(MabelRunning, DynamicsResidualVanishesOnTheDynamicsAndItsDerivativesMatch
     if (constraint.size() > 0) {
       EXPECT_LE(constraint.cwiseAbs().maxCoeff(), 1e-10 * (1.0 + ddq.cwiseAbs().maxCoeff())) << name;
     }
+    // Both residuals from one kinematics pass equal separate calls at (q, q̇) and at (q, 0).
+    {
+      const Eigen::VectorXd ddq_rest = 0.5 * ddq, u_rest = -u, lambda_rest = 2.0 * lambda;
+      Eigen::VectorXd f1, c1, f0, c0, f_rest, c_rest;
+      plant.dynamics_residuals_with_rest(hybrid, q0, dq0, ddq, u, lambda, ddq_rest, u_rest, lambda_rest, f1, c1, f0, c0);
+      plant.dynamics_residual(hybrid, q0, Eigen::VectorXd::Zero(n), ddq_rest, u_rest, lambda_rest, f_rest, c_rest);
+      EXPECT_LE((f1 - force).cwiseAbs().maxCoeff(), 1e-12 * force_scale) << name;
+      EXPECT_LE((f0 - f_rest).cwiseAbs().maxCoeff(), 1e-12 * force_scale) << name;
+      EXPECT_GT((f0 - f1).cwiseAbs().maxCoeff(), 1e-3) << name;
+      if (c1.size() > 0) {
+        EXPECT_LE((c1 - constraint).cwiseAbs().maxCoeff(), 1e-12 * (1.0 + ddq.cwiseAbs().maxCoeff())) << name;
+        EXPECT_LE((c0 - c_rest).cwiseAbs().maxCoeff(), 1e-12 * (1.0 + ddq.cwiseAbs().maxCoeff())) << name;
+      }
+    }
     // Off the solution by δ in q̈ the force residual is D δ.
     const Eigen::VectorXd delta = Eigen::VectorXd::NullaryExpr(n, [&] { return weight(generator); });
     Eigen::VectorXd force_off, constraint_off;

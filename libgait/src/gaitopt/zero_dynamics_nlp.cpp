@@ -265,62 +265,73 @@ struct ZeroDynamicsNlp::Impl {
     for (int i = 0; i < p; ++i)
       A.row(n + c + i).head(n) = structure.output_matrix.row(i) - h1[i] * structure.phase_gradient.transpose();
 
-    // ∂F/∂(inputs) at Z held: rest in the first N × L block, unit rate in the second.
+    // ∂F/∂(inputs) at Z held: rest in the first N × L block, unit rate in the second. The rest
+    // state moves along q's Lq directions only, the moving one also along q̇'s: the first passes
+    // give both from one kinematics pass, the rest the moving state alone.
     Eigen::MatrixXd R = Eigen::MatrixXd::Zero(N, 2 * L);
     using Pair = hzd::ADPairScalar;
-    auto residual_derivatives = [&](const typename NodeMotion<double>::State& z, bool moving, int directions,
-                                    Eigen::Index column) {
-      Vector<Pair> q2(n), dq2(n), ddq2(n), force, constraint;
-      for (int k = 0; k < n; ++k) ddq2[k] = Pair(z.ddq[k]);
-      for (int j = 0; j < directions; j += 2) {
-        for (int k = 0; k < n; ++k) {
-          Pair::DerType a = Pair::DerType::Zero(), b = Pair::DerType::Zero();
-          a[0] = q_local(k, j);
-          if (moving) b[0] = dq_local(k, j);
-          if (j + 1 < directions) {
-            a[1] = q_local(k, j + 1);
-            if (moving) b[1] = dq_local(k, j + 1);
-          }
-          q2[k] = Pair(q[k], a);
-          dq2[k] = Pair(moving ? dq[k] : 0.0, b);
-        }
-        plant.dynamics_residual(hybrid, q2, dq2, ddq2, z.u, z.lambda, force, constraint);
-        for (int e = 0; e < 2 && j + e < directions; ++e) {
-          for (int k = 0; k < n; ++k) R(k, column + j + e) = force[k].derivatives()[e];
-          for (Eigen::Index r = 0; r < c; ++r) R(n + r, column + j + e) = constraint[r].derivatives()[e];
-        }
-      }
-      // J_y q̈ − h2 θ̇²: J_y reads h' (= h1), the rest h'' (= h2).
-      const double phase_acceleration = structure.phase_gradient.dot(z.ddq);
-      for (int i = 0; i < p; ++i) {
-        R(n + c + i, column + 1 + p + i) = -phase_acceleration;
-        R(n + c + i, column + 1 + 2 * p + i) = moving ? -1.0 : 0.0;
+    const auto& rest = motion.at_rest;
+    const auto& moving = motion.at_unit_rate;
+    Vector<Pair> q2(n), dq2(n), ddq_moving(n), ddq_rest(n), force, constraint, force_rest, constraint_rest;
+    for (int k = 0; k < n; ++k) {
+      ddq_moving[k] = Pair(moving.ddq[k]);
+      ddq_rest[k] = Pair(rest.ddq[k]);
+    }
+    auto store = [&](const Vector<Pair>& f, const Vector<Pair>& g, int j, Eigen::Index column, int directions) {
+      for (int e = 0; e < 2 && j + e < directions; ++e) {
+        for (int k = 0; k < n; ++k) R(k, column + j + e) = f[k].derivatives()[e];
+        for (Eigen::Index r = 0; r < c; ++r) R(n + r, column + j + e) = g[r].derivatives()[e];
       }
     };
-    residual_derivatives(motion.at_rest, false, Lq, 0);
-    residual_derivatives(motion.at_unit_rate, true, Lqd, L);
+    for (int j = 0; j < Lqd; j += 2) {
+      for (int k = 0; k < n; ++k) {
+        Pair::DerType a = Pair::DerType::Zero(), b = Pair::DerType::Zero();
+        for (int e = 0; e < 2 && j + e < Lqd; ++e) {
+          a[e] = q_local(k, j + e);
+          b[e] = dq_local(k, j + e);
+        }
+        q2[k] = Pair(q[k], a);
+        dq2[k] = Pair(dq[k], b);
+      }
+      if (j < Lq) {
+        plant.dynamics_residuals_with_rest(hybrid, q2, dq2, ddq_moving, moving.u, moving.lambda, ddq_rest, rest.u,
+                                           rest.lambda, force, constraint, force_rest, constraint_rest);
+        store(force_rest, constraint_rest, j, 0, Lq);
+      } else {
+        plant.dynamics_residual(hybrid, q2, dq2, ddq_moving, moving.u, moving.lambda, force, constraint);
+      }
+      store(force, constraint, j, L, Lqd);
+    }
+    // J_y q̈ − h2 θ̇²: J_y reads h' (= h1), the rest h'' (= h2).
+    const double rest_phase_acceleration = structure.phase_gradient.dot(rest.ddq);
+    const double moving_phase_acceleration = structure.phase_gradient.dot(moving.ddq);
+    for (int i = 0; i < p; ++i) {
+      R(n + c + i, 1 + p + i) = -rest_phase_acceleration;
+      R(n + c + i, L + 1 + p + i) = -moving_phase_acceleration;
+      R(n + c + i, L + 1 + 2 * p + i) = -1.0;
+    }
     const Eigen::MatrixXd dZ = -Eigen::PartialPivLU<Eigen::MatrixXd>(A).solve(R);
 
     auto scalar = [&](double value, const Eigen::RowVectorXd& derivatives) {
       return LocalScalar(value, derivatives.transpose());
     };
-    const Eigen::MatrixXd rest = dZ.leftCols(L), unit = dZ.rightCols(L);
+    const Eigen::MatrixXd d_rest = dZ.leftCols(L), unit = dZ.rightCols(L);
     NodeDynamics<LocalScalar> out;
-    const Eigen::RowVectorXd dkappa2 = structure.phase_gradient.transpose() * rest.topRows(n);
+    const Eigen::RowVectorXd dkappa2 = structure.phase_gradient.transpose() * d_rest.topRows(n);
     const Eigen::RowVectorXd dkappa_unit = structure.phase_gradient.transpose() * unit.topRows(n);
     out.kappa2 = scalar(values.kappa2, dkappa2);
     out.kappa1 = scalar(values.kappa1, dkappa_unit - dkappa2);
     out.u0.resize(m);
     out.u2.resize(m);
     for (int i = 0; i < m; ++i) {
-      out.u0[i] = scalar(values.u0[i], rest.row(n + i));
-      out.u2[i] = scalar(values.u2[i], unit.row(n + i) - rest.row(n + i));
+      out.u0[i] = scalar(values.u0[i], d_rest.row(n + i));
+      out.u2[i] = scalar(values.u2[i], unit.row(n + i) - d_rest.row(n + i));
     }
     out.lambda0.resize(c);
     out.lambda2.resize(c);
     for (Eigen::Index r = 0; r < c; ++r) {
-      out.lambda0[r] = scalar(values.lambda0[r], rest.row(n + m + r));
-      out.lambda2[r] = scalar(values.lambda2[r], unit.row(n + m + r) - rest.row(n + m + r));
+      out.lambda0[r] = scalar(values.lambda0[r], d_rest.row(n + m + r));
+      out.lambda2[r] = scalar(values.lambda2[r], unit.row(n + m + r) - d_rest.row(n + m + r));
     }
     return out;
   }

@@ -408,6 +408,10 @@ template void constrained_dynamics<double>(const HybridModel&, int, HybridData<d
                                            const VectorX<double>&, const VectorX<double>&);
 template void constrained_dynamics_and_rest<double>(const HybridModel&, int, HybridData<double>&,
                                                    const VectorX<double>&, const VectorX<double>&);
+template void dynamics_residuals_with_rest<double>(
+    const HybridModel&, int, HybridData<double>&, const VectorX<double>&, const VectorX<double>&, const VectorX<double>&,
+    const Eigen::VectorXd&, const Eigen::VectorXd&, const VectorX<double>&, const Eigen::VectorXd&, const Eigen::VectorXd&,
+    VectorX<double>&, VectorX<double>&, VectorX<double>&, VectorX<double>&);
 template void dynamics_residual<double>(const HybridModel&, int, HybridData<double>&, const VectorX<double>&,
                                         const VectorX<double>&, const VectorX<double>&, const Eigen::VectorXd&,
                                         const Eigen::VectorXd&, VectorX<double>&, VectorX<double>&);

@@ -160,6 +160,28 @@ class HybridModelPlant final : public HybridPlant {
     auto lease = ad_pair_pool_.take();
     hybrid::dynamics_residual<ADPairScalar>(model_, domain, *lease, q, dq, ddq, u, lambda, force, constraint);
   }
+  void dynamics_residuals_with_rest(int domain, const Vector<double>& q, const Vector<double>& dq,
+                                    const Vector<double>& ddq, const Eigen::VectorXd& u, const Eigen::VectorXd& lambda,
+                                    const Vector<double>& ddq_rest, const Eigen::VectorXd& u_rest,
+                                    const Eigen::VectorXd& lambda_rest, Vector<double>& force,
+                                    Vector<double>& constraint, Vector<double>& force_rest,
+                                    Vector<double>& constraint_rest) const override {
+    auto lease = double_pool_.take();
+    hybrid::dynamics_residuals_with_rest<double>(model_, domain, *lease, q, dq, ddq, u, lambda, ddq_rest, u_rest,
+                                                 lambda_rest, force, constraint, force_rest, constraint_rest);
+  }
+  void dynamics_residuals_with_rest(int domain, const Vector<ADPairScalar>& q, const Vector<ADPairScalar>& dq,
+                                    const Vector<ADPairScalar>& ddq, const Eigen::VectorXd& u,
+                                    const Eigen::VectorXd& lambda, const Vector<ADPairScalar>& ddq_rest,
+                                    const Eigen::VectorXd& u_rest, const Eigen::VectorXd& lambda_rest,
+                                    Vector<ADPairScalar>& force, Vector<ADPairScalar>& constraint,
+                                    Vector<ADPairScalar>& force_rest,
+                                    Vector<ADPairScalar>& constraint_rest) const override {
+    auto lease = ad_pair_pool_.take();
+    hybrid::dynamics_residuals_with_rest<ADPairScalar>(model_, domain, *lease, q, dq, ddq, u, lambda, ddq_rest,
+                                                       u_rest, lambda_rest, force, constraint, force_rest,
+                                                       constraint_rest);
+  }
   void dynamics_matrices(int domain, const Vector<double>& q, Eigen::MatrixXd& mass,
                          Eigen::MatrixXd& input) const override {
     auto lease = double_pool_.take();

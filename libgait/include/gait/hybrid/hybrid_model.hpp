@@ -199,6 +199,15 @@ template <class S>
 void dynamics_residual(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
                        const VectorX<S>& dq, const VectorX<S>& ddq, const Eigen::VectorXd& u,
                        const Eigen::VectorXd& lambda, VectorX<S>& force, VectorX<S>& constraint);
+/// dynamics_residual at (q, q̇, q̈, u, λ) and at (q, 0, q̈_rest, u_rest, λ_rest) from one kinematics
+/// pass: the zero-dynamics transcription differentiates both at each node.
+template <class S>
+void dynamics_residuals_with_rest(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
+                                  const VectorX<S>& dq, const VectorX<S>& ddq, const Eigen::VectorXd& u,
+                                  const Eigen::VectorXd& lambda, const VectorX<S>& ddq_rest,
+                                  const Eigen::VectorXd& u_rest, const Eigen::VectorXd& lambda_rest,
+                                  VectorX<S>& force, VectorX<S>& constraint, VectorX<S>& force_rest,
+                                  VectorX<S>& constraint_rest);
 /// The same at a given input u (m): also solves for data.ddq and data.lambda directly.
 template <class S>
 void constrained_dynamics(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,

@@ -101,6 +101,21 @@ class HybridPlant {
                                  const Vector<ADPairScalar>& ddq, const Eigen::VectorXd& u,
                                  const Eigen::VectorXd& lambda, Vector<ADPairScalar>& force,
                                  Vector<ADPairScalar>& constraint) const = 0;
+  /// dynamics_residual() at (q, q̇, q̈, u, λ) and at (q, 0, q̈_rest, u_rest, λ_rest) from one
+  /// kinematics pass, as the zero-dynamics transcription differentiates both at each node.
+  virtual void dynamics_residuals_with_rest(int domain, const Vector<double>& q, const Vector<double>& dq,
+                                            const Vector<double>& ddq, const Eigen::VectorXd& u,
+                                            const Eigen::VectorXd& lambda, const Vector<double>& ddq_rest,
+                                            const Eigen::VectorXd& u_rest, const Eigen::VectorXd& lambda_rest,
+                                            Vector<double>& force, Vector<double>& constraint,
+                                            Vector<double>& force_rest, Vector<double>& constraint_rest) const = 0;
+  virtual void dynamics_residuals_with_rest(int domain, const Vector<ADPairScalar>& q, const Vector<ADPairScalar>& dq,
+                                            const Vector<ADPairScalar>& ddq, const Eigen::VectorXd& u,
+                                            const Eigen::VectorXd& lambda, const Vector<ADPairScalar>& ddq_rest,
+                                            const Eigen::VectorXd& u_rest, const Eigen::VectorXd& lambda_rest,
+                                            Vector<ADPairScalar>& force, Vector<ADPairScalar>& constraint,
+                                            Vector<ADPairScalar>& force_rest,
+                                            Vector<ADPairScalar>& constraint_rest) const = 0;
   /// The mass matrix D(q) (n × n) and the domain's input matrix B (n × m): with
   /// constraint_jacobian(), the residual's Jacobian in (q̈, u, λ).
   virtual void dynamics_matrices(int domain, const Vector<double>& q, Eigen::MatrixXd& mass,

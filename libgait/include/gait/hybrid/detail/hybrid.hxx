@@ -155,29 +155,67 @@ void constrained_dynamics_and_rest(const HybridModel& model, int domain, HybridD
   detail::solve_constrained_dynamics<S>(model, domain, data, q, dq, true);
 }
 
-template <class S>
-void dynamics_residual(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
-                       const VectorX<S>& dq, const VectorX<S>& ddq, const Eigen::VectorXd& u,
-                       const Eigen::VectorXd& lambda, VectorX<S>& force, VectorX<S>& constraint) {
-  detail::require_domain(model, "dynamics_residual", domain);
-  detail::require_state(model, "dynamics_residual", q.size(), dq.size());
+namespace detail {
+
+inline const Domain& residual_domain(const HybridModel& model, int domain, Eigen::Index n, Eigen::Index dq_size,
+                                     Eigen::Index ddq_size, Eigen::Index u_size, Eigen::Index lambda_size) {
+  require_domain(model, "dynamics_residual", domain);
+  require_state(model, "dynamics_residual", n, dq_size);
   const Domain& d = model.domain(domain);
-  if (u.size() != d.num_inputs() || lambda.size() != d.num_constraints() || ddq.size() != q.size())
-    throw std::invalid_argument("dynamics_residual: domain '" + d.name + "' needs " + std::to_string(q.size()) +
+  if (u_size != d.num_inputs() || lambda_size != d.num_constraints() || ddq_size != n)
+    throw std::invalid_argument("dynamics_residual: domain '" + d.name + "' needs " + std::to_string(n) +
                                 " accelerations, " + std::to_string(d.num_inputs()) + " inputs and " +
                                 std::to_string(d.num_constraints()) + " constraint forces");
-  force = robot::inverse_dynamics<S>(model.robot(), data.robot, q, dq, ddq);
-  // inverse_dynamics left the kinematics at (q, q̇) for the constraint rows.
-  detail::constraint_rows<S>(model, d.constraints, data, q, dq, true);
+  return d;
+}
+
+// force = τ − B u − Jᵀ λ and constraint = J q̈ (+ J̇ q̇ and the velocity term when moving) + the
+// position term, from the constraint rows already in data.
+template <class S>
+void assemble_residual(const HybridModel& model, const Domain& d, const HybridData<S>& data, const VectorX<S>& dq,
+                       const VectorX<S>& ddq, const Eigen::VectorXd& u, const Eigen::VectorXd& lambda, bool moving,
+                       VectorX<S>& force, VectorX<S>& constraint) {
   const Eigen::VectorXd input_force = d.input_matrix * u;
   for (Eigen::Index i = 0; i < force.size(); ++i) force[i] -= S(input_force[i]);
   for (Eigen::Index r = 0; r < lambda.size(); ++r)
     for (Eigen::Index i = 0; i < force.size(); ++i) force[i] -= data.constraint_jacobian(r, i) * S(lambda[r]);
-  constraint = data.constraint_jacobian * ddq + data.constraint_bias;
-  if (model.baumgarte_alpha() != 0.0)
-    constraint.noalias() += S(2.0 * model.baumgarte_alpha()) * (data.constraint_jacobian * dq);
+  constraint = data.constraint_jacobian * ddq;
+  if (moving) {
+    constraint += data.constraint_bias;
+    if (model.baumgarte_alpha() != 0.0)
+      constraint.noalias() += S(2.0 * model.baumgarte_alpha()) * (data.constraint_jacobian * dq);
+  }
   if (model.baumgarte_beta() != 0.0)
     constraint += S(model.baumgarte_beta() * model.baumgarte_beta()) * data.constraint_error;
+}
+
+}  // namespace detail
+
+template <class S>
+void dynamics_residual(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
+                       const VectorX<S>& dq, const VectorX<S>& ddq, const Eigen::VectorXd& u,
+                       const Eigen::VectorXd& lambda, VectorX<S>& force, VectorX<S>& constraint) {
+  const Domain& d = detail::residual_domain(model, domain, q.size(), dq.size(), ddq.size(), u.size(), lambda.size());
+  force = robot::inverse_dynamics<S>(model.robot(), data.robot, q, dq, ddq);
+  // inverse_dynamics left the kinematics at (q, q̇) for the constraint rows.
+  detail::constraint_rows<S>(model, d.constraints, data, q, dq, true);
+  detail::assemble_residual<S>(model, d, data, dq, ddq, u, lambda, true, force, constraint);
+}
+
+template <class S>
+void dynamics_residuals_with_rest(const HybridModel& model, int domain, HybridData<S>& data, const VectorX<S>& q,
+                                  const VectorX<S>& dq, const VectorX<S>& ddq, const Eigen::VectorXd& u,
+                                  const Eigen::VectorXd& lambda, const VectorX<S>& ddq_rest,
+                                  const Eigen::VectorXd& u_rest, const Eigen::VectorXd& lambda_rest,
+                                  VectorX<S>& force, VectorX<S>& constraint, VectorX<S>& force_rest,
+                                  VectorX<S>& constraint_rest) {
+  const Domain& d = detail::residual_domain(model, domain, q.size(), dq.size(), ddq.size(), u.size(), lambda.size());
+  detail::residual_domain(model, domain, q.size(), dq.size(), ddq_rest.size(), u_rest.size(), lambda_rest.size());
+  force = robot::inverse_dynamics<S>(model.robot(), data.robot, q, dq, ddq);
+  force_rest = robot::detail::inverse_dynamics_from_kinematics<S>(model.robot(), data.robot, q, dq, ddq_rest, false);
+  detail::constraint_rows<S>(model, d.constraints, data, q, dq, true);
+  detail::assemble_residual<S>(model, d, data, dq, ddq, u, lambda, true, force, constraint);
+  detail::assemble_residual<S>(model, d, data, dq, ddq_rest, u_rest, lambda_rest, false, force_rest, constraint_rest);
 }
 
 template <class S>
@@ -296,6 +334,10 @@ extern template void constrained_dynamics<double>(const HybridModel&, int, Hybri
                                                   const VectorX<double>&, const VectorX<double>&);
 extern template void constrained_dynamics_and_rest<double>(const HybridModel&, int, HybridData<double>&,
                                                           const VectorX<double>&, const VectorX<double>&);
+extern template void dynamics_residuals_with_rest<double>(
+    const HybridModel&, int, HybridData<double>&, const VectorX<double>&, const VectorX<double>&, const VectorX<double>&,
+    const Eigen::VectorXd&, const Eigen::VectorXd&, const VectorX<double>&, const Eigen::VectorXd&, const Eigen::VectorXd&,
+    VectorX<double>&, VectorX<double>&, VectorX<double>&, VectorX<double>&);
 extern template void dynamics_residual<double>(const HybridModel&, int, HybridData<double>&, const VectorX<double>&,
                                                const VectorX<double>&, const VectorX<double>&, const Eigen::VectorXd&,
                                                const Eigen::VectorXd&, VectorX<double>&, VectorX<double>&);

@@ -236,16 +236,18 @@ const VectorX<S>& bias_forces(const Robot& robot, RobotData<S>& data, const Vect
   return data.bias;
 }
 
+namespace detail {
+
+// D q̈ + H from the linkage kinematics at (q, q̇) already in data.linkage; with moving false, at
+// q̇ = 0 instead, from the same placements (velocity products, dampers, friction and the boom's
+// J̇ q̇ dropped), so that one kinematics pass serves both.
 template <class S>
-VectorX<S> inverse_dynamics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq,
-                            const VectorX<S>& ddq) {
-  detail::require_size<S>("inverse_dynamics", "ddq", ddq.size(), robot.num_coordinates());
-  detail::set_linkage_state<S>(robot, data, q, dq);
+VectorX<S> inverse_dynamics_from_kinematics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q,
+                                            const VectorX<S>& dq, const VectorX<S>& ddq, bool moving) {
   const dynamics::Model& model = robot.linkage();
-  dynamics::detail::kinematics_pass<S>(model, data.linkage, data.q_link, &data.dq_link, true);
   VectorX<S> ddq_link;
   numerics::constant_times(robot.transmission(), ddq, ddq_link);
-  dynamics::detail::rnea_sweeps<S>(model, data.linkage, &ddq_link, true, data.linkage.tau);
+  dynamics::detail::rnea_sweeps<S>(model, data.linkage, &ddq_link, moving, data.linkage.tau);
   VectorX<S> tau;
   numerics::constant_transpose_times(robot.transmission(), data.linkage.tau, tau);
   VectorX<S> rotor;
@@ -259,14 +261,28 @@ VectorX<S> inverse_dynamics(const Robot& robot, RobotData<S>& data, const Vector
     numerics::times_constant(data.link_jacobian, robot.transmission(), J);
     Vector3<S> force = -(boom.weight_mass * model.gravity()).template cast<S>();
     if (boom.translational_mass > 0.0) {
-      const Vector3<S> acceleration =
-          J * ddq + dynamics::detail::point_jdot_v_from_velocities<S>(model, data.linkage, boom.point_index);
+      Vector3<S> acceleration = J * ddq;
+      if (moving) acceleration += dynamics::detail::point_jdot_v_from_velocities<S>(model, data.linkage, boom.point_index);
       force += S(boom.translational_mass) * acceleration;
     }
     tau.noalias() += J.transpose() * force;
   }
-  tau -= spring_forces<S>(robot, q, dq) + friction_forces<S>(robot, dq);
+  if (moving)
+    tau -= spring_forces<S>(robot, q, dq) + friction_forces<S>(robot, dq);
+  else
+    tau -= spring_forces<S>(robot, q, VectorX<S>::Constant(q.size(), S(0.0)));
   return tau;
+}
+
+}  // namespace detail
+
+template <class S>
+VectorX<S> inverse_dynamics(const Robot& robot, RobotData<S>& data, const VectorX<S>& q, const VectorX<S>& dq,
+                            const VectorX<S>& ddq) {
+  detail::require_size<S>("inverse_dynamics", "ddq", ddq.size(), robot.num_coordinates());
+  detail::set_linkage_state<S>(robot, data, q, dq);
+  dynamics::detail::kinematics_pass<S>(robot.linkage(), data.linkage, data.q_link, &data.dq_link, true);
+  return detail::inverse_dynamics_from_kinematics<S>(robot, data, q, dq, ddq, true);
 }
 
 template <class S>
