@@ -268,9 +268,7 @@ class HybridModelPlant final : public HybridPlant {
   }
 
   template <class S>
-  void dynamics_t(int domain, hybrid::HybridData<S>& data, const Vector<S>& q, const Vector<S>& dq,
-                  AffineDynamics<S>& out) const {
-    hybrid::constrained_dynamics<S>(model_, domain, data, q, dq);
+  static void read_dynamics(const hybrid::HybridData<S>& data, AffineDynamics<S>& out) {
     out.ddq_drift = data.ddq_drift;
     out.ddq_input = data.ddq_input;
     out.lambda_drift = data.lambda_drift;
@@ -278,17 +276,21 @@ class HybridModelPlant final : public HybridPlant {
   }
 
   template <class S>
+  void dynamics_t(int domain, hybrid::HybridData<S>& data, const Vector<S>& q, const Vector<S>& dq,
+                  AffineDynamics<S>& out) const {
+    hybrid::constrained_dynamics<S>(model_, domain, data, q, dq);
+    read_dynamics(data, out);
+  }
+
+  template <class S>
   void dynamics_and_rest_t(int domain, hybrid::HybridData<S>& data, const Vector<S>& q, const Vector<S>& dq,
                            AffineDynamics<S>& out, AffineDynamics<S>& at_rest) const {
     hybrid::constrained_dynamics_and_rest<S>(model_, domain, data, q, dq);
-    out.ddq_drift = data.ddq_drift;
-    out.ddq_input = data.ddq_input;
-    out.lambda_drift = data.lambda_drift;
-    out.lambda_input = data.lambda_input;
+    read_dynamics(data, out);
+    // The input parts do not depend on q̇.
+    at_rest = out;
     at_rest.ddq_drift = data.ddq_drift_at_rest;
-    at_rest.ddq_input = data.ddq_input;
     at_rest.lambda_drift = data.lambda_drift_at_rest;
-    at_rest.lambda_input = data.lambda_input;
   }
 
   template <class S>
