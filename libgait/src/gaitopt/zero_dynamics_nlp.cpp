@@ -57,18 +57,6 @@ Vector<S> product(const Matrix<S>& A, const Vector<S>& b) {
 }
 using hzd::detail::dot;
 
-// x with its derivative vector extended by zeros to `size` directions: q is differentiated only in
-// the inputs it reads (θ and h), then joined with the rest.
-LocalScalar widened(const LocalScalar& x, Eigen::Index size) {
-  LocalScalar out(x.value(), LocalScalar::DerType::Zero(size));
-  const Eigen::Index k = x.derivatives().size();
-  if (k > 0) out.derivatives().head(k) = x.derivatives();
-  return out;
-}
-void widen(Vector<LocalScalar>& v, Eigen::Index size) {
-  for (Eigen::Index i = 0; i < v.size(); ++i) v[i] = widened(v[i], size);
-}
-
 // What the dynamics give at one node: θ̈ = κ₁ θ̇² + κ₂, u = u₀ + θ̇² u₂, λ = λ₀ + θ̇² λ₂.
 template <class S>
 struct NodeDynamics {
@@ -406,9 +394,9 @@ struct ZeroDynamicsNlp::Impl {
     const Eigen::MatrixXd q_local = K.solve(rhs);
     rhs.setZero();
     for (int i = 0; i < p; ++i) rhs(i, 1 + p + i) = 1.0;
-    // q along θ and h only: the held points' velocities read no more.
+    // q reads θ and h only: its columns for h' and h'' are zero.
     Vector<LocalScalar> q_l(n);
-    for (int k = 0; k < n; ++k) q_l[k] = LocalScalar(q[k], q_local.row(k).head(Lq).transpose());
+    for (int k = 0; k < n; ++k) q_l[k] = LocalScalar(q[k], q_local.row(k).transpose());
     // Point kinematics along q's Lq input directions, two per pass (as for the dynamics): q along
     // directions j and j + 1.
     using Pair = hzd::ADPairScalar;
@@ -462,7 +450,6 @@ struct ZeroDynamicsNlp::Impl {
       }
       clearance = LocalScalar(value, height.transpose());
     }
-    widen(q_l, L);
     const NodeDynamics<LocalScalar> local = dynamics_derivatives(at, q_local, dq_local, h1);
 
     const Eigen::MatrixXd global_from_local = local_to_global.transpose();
