@@ -25,9 +25,11 @@
 ///                                    phase_rate (ṡ ≥ ṡ_min), torque_limits, workspace
 ///                   contact_start_force   normal force at s = 0
 ///   cost            the problem's cost kind, by the same quadrature
-/// Derivatives are exact: forward-mode automatic differentiation of the dynamics at each node in
-/// the 1 + 3p quantities the node depends on (θ, h_d, h_d'/(θ⁻ − θ⁺), h_d''/(θ⁻ − θ⁺)²), the
-/// implicit-function theorem for q(θ) and q'(θ), and the chain rule to the decision variables.
+/// Derivatives are exact. At each node they are taken in the 1 + 3p quantities the node depends
+/// on (θ, h_d, h_d'/(θ⁻ − θ⁺), h_d''/(θ⁻ − θ⁺)²) by the implicit-function theorem: for q(θ) and
+/// q'(θ) on the surface, and for the node's motion (q̈, u, λ) at rest and at unit phase rate, whose
+/// equations' residuals (HybridPlant::dynamics_residual) are differentiated forward in pairs of
+/// directions. The chain rule then carries them to the decision variables.
 ///
 /// The design's gait (decode) is a GaitPoint of the multiple-shooting NLP that `nlp()` holds, so
 /// that check_gait simulates it with the closed loop and make_gait_table writes it: the zero

@@ -162,7 +162,7 @@ class HybridPlant {
 /// derivative size among them; an empty derivative is a constant), computed as ⌈D/2⌉ passes in
 /// ADPairScalar. Equal to calling plant.dynamics with the ADPlantScalar arguments, to roundoff
 /// (~2e-12 of the largest entry on MABEL), at about two thirds of the cost in MABEL's 18
-/// directions and half in the 5 and 9 of RABBIT's zero-dynamics nodes.
+/// directions (the flow Jacobians use it).
 void differentiated_dynamics(const HybridPlant& plant, int domain, const Vector<ADPlantScalar>& q,
                              const Vector<ADPlantScalar>& dq, AffineDynamics<ADPlantScalar>& out);
 
