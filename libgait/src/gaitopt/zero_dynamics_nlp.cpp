@@ -354,8 +354,8 @@ struct ZeroDynamicsNlp::Impl {
     return node;
   }
 
-  // The node with derivatives in the decision variables: automatic differentiation in the node's
-  // own inputs, then the chain rule through ∂(inputs)/∂w.
+  // The node with derivatives in the decision variables: in the node's own inputs (implicit
+  // function theorem, dynamics_derivatives), then the chain rule through ∂(inputs)/∂w.
   template <class G>
   Node<G> node_derivatives(const Eigen::VectorXd& w, int j, SurfaceNode& at) const {
     const Eigen::VectorXd& q = at.q;

@@ -109,6 +109,14 @@ Vector3<S> point_jdot_dq(const Robot& robot, RobotData<S>& data, const VectorX<S
 
 namespace detail {
 
+// A point's Jacobian in the generalised coordinates (J_link T) from the linkage placements
+// already in data.linkage.
+template <class S>
+void point_jacobian_from_placements(const Robot& robot, RobotData<S>& data, int point, Matrix3X<S>& J) {
+  dynamics::detail::point_jacobian_from_placements<S>(robot.linkage(), data.linkage, point, data.link_jacobian);
+  numerics::times_constant(data.link_jacobian, robot.transmission(), J);
+}
+
 // point_kinematics from the linkage kinematics at (q, q̇) already in data.linkage.
 template <class S>
 void point_kinematics_from_kinematics(const Robot& robot, RobotData<S>& data, int point, Vector3<S>& position,
@@ -116,8 +124,7 @@ void point_kinematics_from_kinematics(const Robot& robot, RobotData<S>& data, in
   require_point<S>(robot, "point_kinematics", point);
   const dynamics::Model& model = robot.linkage();
   position = dynamics::point_position<S>(model, data.linkage, point);
-  dynamics::detail::point_jacobian_from_placements<S>(model, data.linkage, point, data.link_jacobian);
-  numerics::times_constant(data.link_jacobian, robot.transmission(), J);
+  point_jacobian_from_placements<S>(robot, data, point, J);
   jdot_dq = dynamics::detail::point_jdot_v_from_velocities<S>(model, data.linkage, point);  // T is constant
 }
 
@@ -144,10 +151,8 @@ void mass_matrix_from_placements(const Robot& robot, RobotData<S>& data) {
   numerics::add_constant(data.mass_matrix, robot.rotor_inertia());
   if (robot.description().boom && robot.description().boom->translational_mass > 0.0) {
     const BoomDescription& boom = *robot.description().boom;
-    dynamics::detail::point_jacobian_from_placements<S>(robot.linkage(), data.linkage, boom.point_index,
-                                                        data.link_jacobian);
     Matrix3X<S> J;
-    numerics::times_constant(data.link_jacobian, robot.transmission(), J);
+    point_jacobian_from_placements<S>(robot, data, boom.point_index, J);
     data.mass_matrix.noalias() += S(boom.translational_mass) * J.transpose() * J;
   }
 }
@@ -209,9 +214,8 @@ void bias_forces_from_kinematics(const Robot& robot, RobotData<S>& data, const V
   if (robot.description().boom) {
     // The boom point's Jacobian and J̇ v from the same placements and velocities.
     const BoomDescription& boom = *robot.description().boom;
-    dynamics::detail::point_jacobian_from_placements<S>(model, data.linkage, boom.point_index, data.link_jacobian);
     Matrix3X<S> J;
-    numerics::times_constant(data.link_jacobian, robot.transmission(), J);
+    point_jacobian_from_placements<S>(robot, data, boom.point_index, J);
     const Eigen::Vector3d weight = boom.weight_mass * model.gravity();
     Eigen::Matrix<S, 1, Eigen::Dynamic> weight_torque;  // (Jᵀ m g)ᵀ
     numerics::constant_transpose_times(weight, J, weight_torque);
@@ -256,9 +260,8 @@ VectorX<S> inverse_dynamics_from_kinematics(const Robot& robot, RobotData<S>& da
   if (robot.description().boom) {
     // Jᵀ (m_t p̈ − m_w g): the boom's translational inertia at its point and its weight.
     const BoomDescription& boom = *robot.description().boom;
-    dynamics::detail::point_jacobian_from_placements<S>(model, data.linkage, boom.point_index, data.link_jacobian);
     Matrix3X<S> J;
-    numerics::times_constant(data.link_jacobian, robot.transmission(), J);
+    point_jacobian_from_placements<S>(robot, data, boom.point_index, J);
     Vector3<S> force = -(boom.weight_mass * model.gravity()).template cast<S>();
     if (boom.translational_mass > 0.0) {
       Vector3<S> acceleration = J * ddq;
