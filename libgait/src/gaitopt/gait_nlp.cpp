@@ -1240,7 +1240,10 @@ PhaseOutcome GaitNlp::simulate_phase(const GaitPoint& gait, int k, double sample
   sim::SimulationOptions o = C.simulation_options(false);
   o.rel_tol *= tolerance_factor;
   o.abs_tol *= tolerance_factor;
-  o.max_num_steps = static_cast<long>(o.max_num_steps / std::min(tolerance_factor, 1.0));
+  // BDF's step count grows like tol^(-1/(order + 1)): at order 2 or more, tightening by a factor
+  // f takes at most f^(-1/3) times the steps (22x at f = 1e-4). Scaling the limit by 1/f instead
+  // (2e8 steps) let a check of a bad iterate chatter for many minutes past --max-time.
+  o.max_num_steps = static_cast<long>(o.max_num_steps / std::cbrt(std::min(tolerance_factor, 1.0)));
   o.record_trajectory = sample_dt > 0.0;
   o.sample_dt = sample_dt;
   o.record_events = true;
