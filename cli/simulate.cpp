@@ -224,15 +224,7 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const std:
                 const std::string& robot_text, const Eigen::VectorXd& p, int initial_domain, const Eigen::VectorXd& x0,
                 const sim::SimulationResult& result, const std::map<std::string, double>& metrics) {
   const hzd::ClosedLoop& loop = *problem.closed_loop;
-  const auto& robot = loop.plant().description();
-  io::GaitTable table;
-  table.identity.robot_name = robot.name;
-  table.identity.problem_name = std::filesystem::path(problem.file).stem().string();
-  table.identity.problem_file_text = problem_text;
-  table.identity.robot_file_text = robot_text;
-  table.identity.created = io::utc_timestamp();
-  const auto& layout = loop.parameter_layout();
-  for (int i = 0; i < layout.size(); ++i) table.parameters.add("p." + layout.entry_name(i), p[i], "");
+  io::GaitTable table = analysis::make_gait_table(problem, p, problem_text, robot_text, problem.file);
   {
     std::set<int> written;
     auto add_start = [&](int domain, const Eigen::VectorXd& x) {
@@ -245,27 +237,7 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const std:
       if (loop.guard_name(e.domain_before, e.guard) == loop.description().re_origin_guard) break;
     }
   }
-  if (const auto* beta = layout.find_block("beta"))
-    for (int i = 0; i < beta->size; ++i)
-      table.event_parameters.add(beta->entry_names[static_cast<size_t>(i)].substr(5), p[beta->offset + i], "");
-  io::add_robot_layout(table.layout, robot);
   table.layout.stick_point_names = loop.description().stick_figure_points;
-  for (const auto& dc : loop.description().domains) {
-    io::Domain d;
-    d.name = dc.domain;
-    d.phase.coefficients = dc.phase.coefficients;
-    d.phase.offset = dc.phase.offset;
-    d.phase.unit = "";
-    const auto vcp = loop.constraint_parameters(dc.hybrid_domain, p);
-    d.theta_plus = vcp.theta_plus;
-    d.theta_minus = vcp.theta_minus;
-    for (const auto& o : dc.outputs) {
-      d.output_names.push_back(o.name);
-      d.output_units.push_back("");
-    }
-    d.alpha = vcp.alpha;
-    table.domains.push_back(std::move(d));
-  }
   for (const auto& [name, value] : metrics) table.metrics.add(name, value, "");
   add_trajectories(table, loop, result.segments);
   io::write_gait_table(table, path);

@@ -181,15 +181,19 @@ GaitSource load_gait_source(const std::string& path) {
 }
 
 io::GaitTable make_gait_table(const GaitSource& source) {
-  const hzd::ClosedLoop& loop = *source.problem.closed_loop;
+  return make_gait_table(source.problem, source.parameters, source.problem_text, source.robot_text, source.path);
+}
+
+io::GaitTable make_gait_table(const hzd::Problem& problem, const Eigen::VectorXd& p, const std::string& problem_text,
+                              const std::string& robot_text, const std::string& context) {
+  const hzd::ClosedLoop& loop = *problem.closed_loop;
   const auto& robot = loop.plant().description();
   const auto& layout = loop.parameter_layout();
-  const Eigen::VectorXd& p = source.parameters;
   io::GaitTable t;
   t.identity.robot_name = robot.name;
-  t.identity.robot_file_text = source.robot_text;
-  t.identity.problem_name = fs::path(source.problem.file).stem().string();
-  t.identity.problem_file_text = source.problem_text;
+  t.identity.robot_file_text = robot_text;
+  t.identity.problem_name = fs::path(problem.file).stem().string();
+  t.identity.problem_file_text = problem_text;
   t.identity.created = io::utc_timestamp();
   io::add_robot_layout(t.layout, robot);
   for (const auto& dc : loop.description().domains) {
@@ -236,7 +240,7 @@ io::GaitTable make_gait_table(const GaitSource& source) {
     }
   for (const auto& a : robot.actuators)
     if (a.torque_limit) t.limits.add(a.name, -*a.torque_limit, *a.torque_limit, "N*m");
-  io::validate(t, source.path);
+  io::validate(t, context);
   return t;
 }
 

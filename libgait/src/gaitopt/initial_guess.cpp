@@ -554,9 +554,11 @@ GaitPoint gait_from_reference(const OptimisationProblem& problem, const std::vec
           u[static_cast<Eigen::Index>(i)] = inputs[vc.input_index];
         }
         Eigen::Vector2d kb = A.colPivHouseholderQr().solve(u);
-        double stiffness = kb[0], rest = 0.0;
+        const double slope = kb[0];
+        double stiffness = slope, rest = 0.0;
         const double mean_c = -A.col(0).mean();
-        if (!(stiffness > 0.0) || !std::isfinite(stiffness)) {
+        const bool spring_like = stiffness > 0.0 && std::isfinite(stiffness);
+        if (!spring_like) {
           // No spring-like relation in the reference: a soft compliance about the mean position.
           stiffness = 1.0;
           rest = mean_c + u.mean() / stiffness;
@@ -569,6 +571,12 @@ GaitPoint gait_from_reference(const OptimisationProblem& problem, const std::vec
           std::ostringstream note;
           note << sub.name << ": virtual compliance of " << vc.input << " fitted as k_vc = " << stiffness
                << ", q_bar = " << rest;
+          // A reference leg stiffer than the robot's series spring makes the motor lengthen the
+          // leg under load: the inputs fall as the coordinate rises and no k_vc > 0 fits them.
+          if (!spring_like)
+            note << " (the reference's inputs give slope " << slope << " <= 0: no spring-like relation, so a soft "
+                 << "compliance about the mean; with a series spring, the reference leg is likely stiffer than the "
+                 << "spring allows: lower leg_stiffness)";
           report->notes.push_back(note.str());
         }
       }

@@ -42,6 +42,10 @@ GaitSource load_gait_source(const std::string& path);
 /// The minimal gait table of a TOML gait (identity with both files, layout, domains with the
 /// Bézier coefficients, "p.<entry>" parameters, event parameters), so that results can be stored.
 io::GaitTable make_gait_table(const GaitSource& source);
+/// The same for the closed loop of `problem` at parameters `p`, with the files' verbatim texts;
+/// `context` names the source in a validation error.
+io::GaitTable make_gait_table(const hzd::Problem& problem, const Eigen::VectorXd& p, const std::string& problem_text,
+                              const std::string& robot_text, const std::string& context);
 
 /// Stores the orbit (fixed point on its section, full-order and restricted maps with their FD
 /// twins and eigenvalues) in the table.
