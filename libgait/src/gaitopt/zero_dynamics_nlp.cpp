@@ -94,6 +94,18 @@ struct SurfacePoints {
   std::vector<SurfaceNode> nodes;
 };
 
+// The node's derivatives are taken two input directions per pass (hzd::ADPairScalar): x seeded
+// with columns j and j + 1 of its local derivatives (the second left zero past `count`).
+using Pair = hzd::ADPairScalar;
+void seed_pair(const Eigen::VectorXd& x, const Eigen::MatrixXd& local, int j, int count, Vector<Pair>& seeded) {
+  seeded.resize(x.size());
+  for (Eigen::Index k = 0; k < x.size(); ++k) {
+    Pair::DerType d = Pair::DerType::Zero();
+    for (int e = 0; e < 2 && j + e < count; ++e) d[e] = local(k, j + e);
+    seeded[k] = Pair(x[k], d);
+  }
+}
+
 }  // namespace
 
 struct ZeroDynamicsNlp::Impl {
@@ -257,7 +269,6 @@ struct ZeroDynamicsNlp::Impl {
     // state moves along q's Lq directions only, the moving one also along q̇'s: the first passes
     // give both from one kinematics pass, the rest the moving state alone.
     Eigen::MatrixXd R = Eigen::MatrixXd::Zero(N, 2 * L);
-    using Pair = hzd::ADPairScalar;
     const auto& rest = motion.at_rest;
     const auto& moving = motion.at_unit_rate;
     Vector<Pair> q2(n), dq2(n), ddq_moving(n), ddq_rest(n), force, constraint, force_rest, constraint_rest;
@@ -272,15 +283,8 @@ struct ZeroDynamicsNlp::Impl {
       }
     };
     for (int j = 0; j < Lqd; j += 2) {
-      for (int k = 0; k < n; ++k) {
-        Pair::DerType a = Pair::DerType::Zero(), b = Pair::DerType::Zero();
-        for (int e = 0; e < 2 && j + e < Lqd; ++e) {
-          a[e] = q_local(k, j + e);
-          b[e] = dq_local(k, j + e);
-        }
-        q2[k] = Pair(q[k], a);
-        dq2[k] = Pair(dq[k], b);
-      }
+      seed_pair(q, q_local, j, Lqd, q2);
+      seed_pair(dq, dq_local, j, Lqd, dq2);
       if (j < Lq) {
         plant.dynamics_residuals_with_rest(hybrid, q2, dq2, ddq_moving, moving.u, moving.lambda, ddq_rest, rest.u,
                                            rest.lambda, force, constraint, force_rest, constraint_rest);
@@ -399,16 +403,7 @@ struct ZeroDynamicsNlp::Impl {
     for (int k = 0; k < n; ++k) q_l[k] = LocalScalar(q[k], q_local.row(k).transpose());
     // Point kinematics along q's Lq input directions, two per pass (as for the dynamics): q along
     // directions j and j + 1.
-    using Pair = hzd::ADPairScalar;
     Vector<Pair> q2(n);
-    auto seed_pair = [&](int j) {
-      for (int k = 0; k < n; ++k) {
-        Pair::DerType d = Pair::DerType::Zero();
-        d[0] = q_local(k, j);
-        if (j + 1 < Lq) d[1] = q_local(k, j + 1);
-        q2[k] = Pair(q[k], d);
-      }
-    };
     auto store_pair = [&](const Pair& x, int j, auto&& row) {
       row[j] = x.derivatives()[0];
       if (j + 1 < Lq) row[j + 1] = x.derivatives()[1];
@@ -423,7 +418,7 @@ struct ZeroDynamicsNlp::Impl {
         if (constraints[r].kind != hzd::PlantConstraint::Kind::point) continue;
         if (constraint_points[r] != last_point) {
           for (int j = 0; j < Lq; j += 2) {
-            seed_pair(j);
+            seed_pair(q, q_local, j, Lq, q2);
             const auto v = cl->plant().point_velocity(constraint_points[r], q2, dq_held);
             for (int axis = 0; axis < 2; ++axis) store_pair(v[axis], j, dv.row(axis));
           }
@@ -443,7 +438,7 @@ struct ZeroDynamicsNlp::Impl {
       Eigen::RowVectorXd height = Eigen::RowVectorXd::Zero(L);
       double value = 0.0;
       for (int j = 0; j < Lq; j += 2) {
-        seed_pair(j);
+        seed_pair(q, q_local, j, Lq, q2);
         const Pair z = cl->plant().point_position(clearance_point, q2)[1];
         value = z.value();
         store_pair(z, j, height);
