@@ -223,8 +223,11 @@ AcceptanceReport check_gait(const GaitNlp& nlp, const GaitPoint& gait, const Acc
         torque_ok = false;
         worst += " " + m.actuator_names[static_cast<size_t>(a)] + " " + format(m.peak_torque[a]);
       }
+    const bool any_limit = (m.torque_limit.array().isFinite()).any();
     add("torque_limits", torque_ok, m.peak_torque_ratio,
-        "peak torque / limit = " + format(m.peak_torque_ratio) + (worst.empty() ? "" : ", over:" + worst));
+        any_limit ? "peak torque / limit = " + format(m.peak_torque_ratio) + (worst.empty() ? "" : ", over:" + worst)
+                  : "the robot file states no torque limits (peak torque " + format(m.peak_torque.cwiseAbs().maxCoeff()) +
+                        " N m)");
     if (std::isfinite(m.min_normal_force))
       add("normal_force", m.min_normal_force > criteria.min_normal_force, m.min_normal_force,
           "min normal force in stance " + format(m.min_normal_force) + " N (> " + format(criteria.min_normal_force) + ")");
