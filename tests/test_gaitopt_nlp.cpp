@@ -119,6 +119,36 @@ TEST(GaitNlp, SettlingAStableWalkingGuessMakesItNearlyPeriodic) {
   EXPECT_LT(settled, 1e-2 * raw);
 }
 
+// MABEL's stance leg is the B-spring in series with the leg-shape motor under a virtual
+// compliance u = −k_vc (q_mLS − q̄). Quasi-statically the leg force loads both, so their
+// compliances add: a SLIP reference leg softer than the spring alone is reproduced by some
+// k_vc > 0 (the motor yields as the load grows), a stiffer one is not (the motor would have to
+// lengthen the leg under load: the inverse-dynamics inputs fall as the motor angle rises).
+TEST(GaitNlp, SlipVirtualComplianceIsSpringLikeOnlyForALegSofterThanTheSeriesSpring) {
+  auto problem = gaitopt::load_optimisation_problem(shipped("mabel_running.toml"));
+  auto& g = problem.description.initial_guess;
+  g.method = gaitopt::GuessMethod::slip;
+  g.leg_length = 0.92;
+  g.flight_fraction = 0.3;
+  g.swing_height = 0.1;
+  g.trailing_retraction = 0.08;
+  const auto& layout = problem.closed_loop->parameter_layout();
+  auto fit = [&](double leg_stiffness) {
+    g.leg_stiffness = leg_stiffness;
+    gaitopt::GuessReport report;
+    const gaitopt::GaitPoint start = gaitopt::initial_gait(problem, problem.description.speed, &report);
+    std::string notes;
+    for (const auto& line : report.notes) notes += line + "\n";
+    return std::pair{start.parameters[layout.entry("vc.stance_compression.u_mLS_st.stiffness")], notes};
+  };
+  const auto [soft_k, soft_notes] = fit(8000.0);
+  EXPECT_GT(soft_k, 1.0) << soft_notes;  // 1 is the fallback
+  EXPECT_EQ(soft_notes.find("no spring-like relation"), std::string::npos) << soft_notes;
+  const auto [stiff_k, stiff_notes] = fit(12000.0);
+  EXPECT_EQ(stiff_k, 1.0) << stiff_notes;
+  EXPECT_NE(stiff_notes.find("lower leg_stiffness"), std::string::npos) << stiff_notes;
+}
+
 // A time fraction passes within `criteria.fraction` of its bound and fails beyond it: the NLP's
 // fraction rows are unscaled, so a solution within the constraint tolerance may end just below.
 TEST(GaitNlp, DomainFractionCheckAllowsItsToleranceAndNoMore) {
