@@ -135,15 +135,11 @@ std::pair<int, Eigen::VectorXd> gait_from_table(const io::GaitTable& table, cons
   p.resize(layout.size());
   for (int i = 0; i < layout.size(); ++i) p[i] = value("p." + layout.entry_name(i));
   const int domain = step_start_domain(loop);
-  const auto& robot = loop.plant().description();
-  const int n = robot.num_coordinates();
-  Eigen::VectorXd q(n), dq(n);
-  const std::string prefix = "start." + loop.domain_name(domain) + ".";
-  for (int j = 0; j < n; ++j) {
-    q[j] = value(prefix + "q." + robot.coordinates[static_cast<size_t>(j)].name);
-    dq[j] = value(prefix + "dq." + robot.coordinates[static_cast<size_t>(j)].name);
-  }
-  return {domain, loop.make_state(domain, q, dq, p)};
+  const int n = loop.plant().num_coordinates();
+  std::string missing;
+  const auto z = io::start_state(table, loop.plant().description(), loop.domain_name(domain), &missing);
+  if (!z) value(missing);  // throws, naming the entry
+  return {domain, loop.make_state(domain, z->head(n), z->tail(n), p)};
 }
 
 /// `with_accumulators`: also the acc.* state entries (not integrated when the outer loops run).
@@ -182,17 +178,13 @@ void write_csv(const std::string& path, const hzd::ClosedLoop& loop, const std::
   io::write_text_atomically(path, out.str());
 }
 
-/// The state x of a phase start in `domain` as "start.<domain>.q.<coordinate>" / ".dq.<coordinate>"
-/// parameters, which gait simulate and gait optimize --init read back.
+/// The closed-loop state x of a phase start in `domain` (its (q, q̇) part) as the table's start state.
 void add_start_state(io::GaitTable& table, const hzd::ClosedLoop& loop, int domain, const Eigen::VectorXd& x) {
-  const auto& robot = loop.plant().description();
-  const int n = robot.num_coordinates();
-  for (int j = 0; j < n; ++j) {
-    const auto& c = robot.coordinates[static_cast<size_t>(j)].name;
-    const std::string unit = robot.coordinate_unit(j);
-    table.parameters.add("start." + loop.domain_name(domain) + ".q." + c, x[j], unit);
-    table.parameters.add("start." + loop.domain_name(domain) + ".dq." + c, x[n + j], unit + "/s");
-  }
+  const int n = loop.plant().num_coordinates();
+  const auto& st = loop.state_layout();
+  Eigen::VectorXd z(2 * n);
+  z << x.segment(st.q_offset, n), x.segment(st.dq_offset, n);
+  io::add_start_state(table, loop.plant().description(), loop.domain_name(domain), z);
 }
 
 /// Appends the simulated segments to the table's trajectories ("<index>_<domain>": t, q, q̇, u).
@@ -288,9 +280,8 @@ void write_run_table(const std::string& path, const analysis::GaitSource& source
                      double simulated_time) {
   const hzd::ClosedLoop& loop = *source.problem.closed_loop;
   io::GaitTable table = source.table;
-  const std::string first_entry = "start." + loop.domain_name(source.start_domain) + ".q." +
-                                  loop.plant().description().coordinates.front().name;
-  if (table.parameters.find(first_entry) < 0) add_start_state(table, loop, source.start_domain, source.start_state);
+  if (!io::start_state(table, loop.plant().description(), loop.domain_name(source.start_domain)))
+    add_start_state(table, loop, source.start_domain, source.start_state);
   analysis::store_orbit(table, orbit);
   if (beta != nullptr) analysis::store_lqr(table, *beta);
   // A table read back keeps earlier metrics; this run's replace any of the same name.

@@ -18,6 +18,8 @@
 
 #include "gait/errors.hpp"
 #include "gait/io/hdf5.hpp"
+#include "gait/io/robot_layout.hpp"
+#include "gait/robot/description.hpp"
 #include "paths.hpp"
 #include "test_io_compare.hpp"
 #include "test_io_synthetic_table.hpp"
@@ -130,6 +132,33 @@ TEST(GaitTableHdf5, FullTableRoundTripsExactly) {
   const auto differences = table_differences(table, back);
   EXPECT_TRUE(differences.empty()) << gait::test::join_lines(differences);
   EXPECT_TRUE(other_files(dir, {"gait.h5"}).empty()) << "temporary file left behind";
+}
+
+// A phase start written with add_start_state comes back bitwise through the file; a table
+// without one of its entries gives none and names the entry.
+TEST(GaitTableHdf5, StartStatesRoundTripAndAMissingEntryIsNamed) {
+  const auto robot = gait::robot::parse_robot_file(gait::test::source_path("data/robots/mabel.toml"));
+  const int n = robot.num_coordinates();
+  Eigen::VectorXd z(2 * n);
+  for (int j = 0; j < 2 * n; ++j) z[j] = 0.1 * (j + 1) - 1.0 / 3.0;
+  GaitTable table = synthetic_gait_table();
+  gait::io::add_start_state(table, robot, "flight", z);
+  const fs::path path = fs::path(gait::test::scratch_dir("io_hdf5_start")) / "start.h5";
+  gait::io::write_gait_table(table, path);
+  const GaitTable back = gait::io::read_gait_table(path);
+  const auto read = gait::io::start_state(back, robot, "flight");
+  ASSERT_TRUE(read.has_value());
+  EXPECT_EQ(*read, z);
+  EXPECT_FALSE(gait::io::start_state(back, robot, "stance").has_value());
+
+  GaitTable partial;
+  for (size_t i = 0; i < back.parameters.names.size(); ++i)
+    if (back.parameters.names[i] != "start.flight.dq.p_v")
+      partial.parameters.add(back.parameters.names[i], back.parameters.values[static_cast<Eigen::Index>(i)],
+                             back.parameters.units[i]);
+  std::string missing;
+  EXPECT_FALSE(gait::io::start_state(partial, robot, "flight", &missing).has_value());
+  EXPECT_EQ(missing, "start.flight.dq.p_v");
 }
 
 TEST(GaitTableHdf5, TableWithoutOptionalPartsRoundTrips) {

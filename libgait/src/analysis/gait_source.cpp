@@ -141,26 +141,12 @@ GaitSource load_gait_source(const std::string& path) {
     }
     // The optimiser's phase starts "start.<domain>.q|dq.<coordinate>", else the problem's gait.
     const hzd::ClosedLoop& loop = *src.problem.closed_loop;
-    const auto& coordinates = loop.plant().description().coordinates;
-    const int n = static_cast<int>(coordinates.size());
-    for (int d = 0; d < loop.num_domains() && src.start_domain < 0; ++d) {
-      Eigen::VectorXd q(n), dq(n);
-      bool complete = true;
-      for (int j = 0; j < n && complete; ++j) {
-        const std::string base = "start." + loop.domain_name(d) + ".";
-        const Eigen::Index a = src.table.parameters.find(base + "q." + coordinates[static_cast<size_t>(j)].name);
-        const Eigen::Index b = src.table.parameters.find(base + "dq." + coordinates[static_cast<size_t>(j)].name);
-        complete = a >= 0 && b >= 0;
-        if (complete) {
-          q[j] = src.table.parameters.values[a];
-          dq[j] = src.table.parameters.values[b];
-        }
-      }
-      if (complete) {
+    const int n = loop.plant().num_coordinates();
+    for (int d = 0; d < loop.num_domains() && src.start_domain < 0; ++d)
+      if (const auto z = io::start_state(src.table, loop.plant().description(), loop.domain_name(d))) {
         src.start_domain = d;
-        src.start_state = loop.make_state(d, q, dq, src.parameters);
+        src.start_state = loop.make_state(d, z->head(n), z->tail(n), src.parameters);
       }
-    }
   } else {
     src.problem = hzd::load_problem(path);
     src.problem_text = read_text(src.problem.file);

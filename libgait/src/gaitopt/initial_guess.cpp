@@ -12,6 +12,7 @@
 #include "gait/control/bezier.hpp"
 #include "gait/errors.hpp"
 #include "gait/hzd/problem.hpp"
+#include "gait/io/robot_layout.hpp"
 
 namespace gait::gaitopt {
 
@@ -736,7 +737,6 @@ GaitPoint gait_from_table(const io::GaitTable& table, const hzd::ClosedLoop& cl)
   const auto& layout = cl.parameter_layout();
   const std::vector<Phase> phases = step_phases(cl);
   const auto& robot = cl.plant().description();
-  const int n = robot.num_coordinates();
   GaitPoint g;
   g.parameters.resize(layout.size());
   auto value = [&](const std::string& name) {
@@ -748,12 +748,10 @@ GaitPoint gait_from_table(const io::GaitTable& table, const hzd::ClosedLoop& cl)
   };
   for (int i = 0; i < layout.size(); ++i) g.parameters[i] = value("p." + layout.entry_name(i));
   for (const auto& ph : phases) {
-    Eigen::VectorXd z(2 * n);
-    for (int j = 0; j < n; ++j) {
-      z[j] = value("start." + ph.name + ".q." + robot.coordinates[static_cast<size_t>(j)].name);
-      z[n + j] = value("start." + ph.name + ".dq." + robot.coordinates[static_cast<size_t>(j)].name);
-    }
-    g.starts.push_back(z);
+    std::string missing;
+    const auto z = io::start_state(table, robot, ph.name, &missing);
+    if (!z) value(missing);  // throws, naming the entry
+    g.starts.push_back(*z);
   }
   return g;
 }

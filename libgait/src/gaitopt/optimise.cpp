@@ -590,12 +590,7 @@ io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp&
   }
 
   for (int i = 0; i < layout.size(); ++i) t.parameters.add("p." + layout.entry_name(i), gait.parameters[i], "");
-  for (size_t k = 0; k < phases.size(); ++k)
-    for (int j = 0; j < n; ++j) {
-      const std::string& c = robot.coordinates[static_cast<size_t>(j)].name;
-      t.parameters.add("start." + phases[k].name + ".q." + c, gait.starts[k][j], unit[static_cast<size_t>(j)]);
-      t.parameters.add("start." + phases[k].name + ".dq." + c, gait.starts[k][n + j], unit[static_cast<size_t>(j)] + "/s");
-    }
+  for (size_t k = 0; k < phases.size(); ++k) io::add_start_state(t, robot, phases[k].name, gait.starts[k]);
   if (const auto* beta = layout.find_block("beta"))
     for (int i = 0; i < beta->size; ++i) {
       std::string name = layout.entry_name(beta->offset + i);
