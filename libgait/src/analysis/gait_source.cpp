@@ -10,6 +10,7 @@
 
 #include "gait/errors.hpp"
 #include "gait/io/hdf5.hpp"
+#include "gait/hzd/gait_table_domain.hpp"
 #include "gait/io/robot_layout.hpp"
 
 namespace gait::analysis {
@@ -182,41 +183,7 @@ io::GaitTable make_gait_table(const hzd::Problem& problem, const Eigen::VectorXd
   t.identity.problem_file_text = problem_text;
   t.identity.created = io::utc_timestamp();
   io::add_robot_layout(t.layout, robot);
-  for (const auto& dc : loop.description().domains) {
-    const auto& vs = loop.constraint_structure(dc.hybrid_domain);
-    const auto vp = loop.constraint_parameters(dc.hybrid_domain, p);
-    io::Domain d;
-    d.name = dc.domain;
-    d.phase.coefficients = vs.phase_gradient;
-    d.phase.offset = vs.phase_offset;
-    d.phase.unit = "";
-    d.theta_plus = vp.theta_plus;
-    d.theta_minus = vp.theta_minus;
-    for (const auto& o : dc.outputs) {
-      d.output_names.push_back(o.name);
-      d.output_units.push_back("");
-    }
-    d.alpha = vp.alpha;
-    if (dc.num_subphases() > 1 || !dc.virtual_compliance.empty()) {
-      double begin = d.theta_plus;
-      for (int j = 0; j < dc.num_subphases(); ++j) {
-        io::Subphase s;
-        s.name = dc.subphases[static_cast<size_t>(j)];
-        s.theta_begin = begin;
-        s.theta_end = j + 1 < dc.num_subphases()
-                          ? p[layout.entry("switch." + dc.domain + "." + dc.subphases[static_cast<size_t>(j + 1)])]
-                          : d.theta_minus;
-        begin = s.theta_end;
-        const std::string block = dc.subphase_domain_name(j);
-        for (const auto& vc : dc.virtual_compliance) {
-          s.parameters.add("k_vc." + vc.input, p[layout.entry("vc." + block + "." + vc.input + ".stiffness")], "N*m/rad");
-          s.parameters.add("q_bar." + vc.input, p[layout.entry("vc." + block + "." + vc.input + ".rest")], "rad");
-        }
-        d.subphases.push_back(std::move(s));
-      }
-    }
-    t.domains.push_back(std::move(d));
-  }
+  for (const auto& dc : loop.description().domains) t.domains.push_back(hzd::gait_table_domain(loop, dc, p));
   for (int i = 0; i < layout.size(); ++i) t.parameters.add("p." + layout.entry_name(i), p[i], "");
   if (const auto* beta = layout.find_block("beta"))
     for (int i = 0; i < beta->size; ++i) {

@@ -10,6 +10,7 @@
 
 #include "gait/errors.hpp"
 #include "gait/gaitopt/zero_dynamics_nlp.hpp"
+#include "gait/hzd/gait_table_domain.hpp"
 #include "gait/io/robot_layout.hpp"
 #include "gait/opt/evaluator.hpp"
 
@@ -513,13 +514,6 @@ io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp&
   t.identity.problem_file_text = problem.problem_text;
   t.identity.created = io::utc_timestamp();
 
-  std::vector<std::string> unit;
-  for (int j = 0; j < n; ++j) unit.push_back(robot.coordinate_unit(j));
-  auto combination_unit = [&](const Eigen::VectorXd& c) {
-    for (int j = 0; j < n; ++j)
-      if (c[j] != 0.0 && unit[static_cast<size_t>(j)] == "m") return std::string("m");
-    return std::string("rad");
-  };
   io::add_robot_layout(t.layout, robot);
   const std::string toe = nlp.description().initial_guess.stance_toe;
   t.layout.ground_force_names = {toe + ".x", toe + ".z"};
@@ -548,46 +542,9 @@ io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp&
   }
 
   // Domains, in the order the step visits them.
-  for (const Phase& ph : phases) {
-    if (!ph.first_of_domain) continue;
-    const std::string name = plant.domains()[static_cast<size_t>(ph.hybrid_domain)].name;
-    const auto& vs = cl.constraint_structure(ph.hybrid_domain);
-    const auto& dc = cl.domain_controller(ph.domain);
-    const auto vp = cl.constraint_parameters(ph.hybrid_domain, gait.parameters);
-    io::Domain d;
-    d.name = name;
-    d.phase.coefficients = vs.phase_gradient;
-    d.phase.offset = vs.phase_offset;
-    d.phase.unit = combination_unit(vs.phase_gradient);
-    d.theta_plus = vp.theta_plus;
-    d.theta_minus = vp.theta_minus;
-    for (int i = 0; i < vs.num_outputs(); ++i) {
-      d.output_names.push_back(dc.outputs[static_cast<size_t>(i)].name);
-      d.output_units.push_back(combination_unit(vs.output_matrix.row(i).transpose()));
-    }
-    d.alpha = vp.alpha;
-    if (dc.num_subphases() > 1 || !dc.virtual_compliance.empty()) {
-      double begin = d.theta_plus;
-      for (int j = 0; j < dc.num_subphases(); ++j) {
-        io::Subphase s;
-        s.name = dc.subphases[static_cast<size_t>(j)];
-        s.theta_begin = begin;
-        s.theta_end = j + 1 < dc.num_subphases()
-                          ? gait.parameters[layout.entry("switch." + name + "." + dc.subphases[static_cast<size_t>(j + 1)])]
-                          : d.theta_minus;
-        begin = s.theta_end;
-        const std::string block = dc.subphase_domain_name(j);
-        for (const auto& vc : dc.virtual_compliance) {
-          s.parameters.add("k_vc." + vc.input, gait.parameters[layout.entry("vc." + block + "." + vc.input + ".stiffness")],
-                           "N*m/rad");
-          s.parameters.add("q_bar." + vc.input, gait.parameters[layout.entry("vc." + block + "." + vc.input + ".rest")],
-                           combination_unit(vc.coordinate.coefficients));
-        }
-        d.subphases.push_back(std::move(s));
-      }
-    }
-    t.domains.push_back(std::move(d));
-  }
+  for (const Phase& ph : phases)
+    if (ph.first_of_domain)
+      t.domains.push_back(hzd::gait_table_domain(cl, cl.domain_controller(ph.domain), gait.parameters));
 
   for (int i = 0; i < layout.size(); ++i) t.parameters.add("p." + layout.entry_name(i), gait.parameters[i], "");
   for (size_t k = 0; k < phases.size(); ++k) io::add_start_state(t, robot, phases[k].name, gait.starts[k]);
@@ -623,7 +580,8 @@ io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp&
 
   for (const auto& a : robot.actuators)
     if (a.torque_limit) t.limits.add(a.name, -*a.torque_limit, *a.torque_limit, "N*m");
-  for (const auto& l : robot.limits) t.limits.add(l.name, l.lower, l.upper, combination_unit(l.coordinate.coefficients));
+  for (const auto& l : robot.limits)
+    t.limits.add(l.name, l.lower, l.upper, hzd::combination_unit(robot, l.coordinate.coefficients));
 
   if (solve) {
     io::SolverStats s;

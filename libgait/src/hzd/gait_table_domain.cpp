@@ -1,0 +1,52 @@
+#include "gait/hzd/gait_table_domain.hpp"
+
+namespace gait::hzd {
+
+std::string combination_unit(const robot::RobotDescription& robot, const Eigen::VectorXd& coefficients) {
+  for (int j = 0; j < robot.num_coordinates(); ++j)
+    if (coefficients[j] != 0.0 && robot.coordinate_unit(j) == "m") return "m";
+  return "rad";
+}
+
+io::Domain gait_table_domain(const ClosedLoop& loop, const DomainControllerDescription& controller,
+                             const Eigen::VectorXd& p) {
+  const auto& robot = loop.plant().description();
+  const auto& layout = loop.parameter_layout();
+  const auto& structure = loop.constraint_structure(controller.hybrid_domain);
+  const auto vp = loop.constraint_parameters(controller.hybrid_domain, p);
+  io::Domain d;
+  d.name = controller.domain;
+  d.phase.coefficients = structure.phase_gradient;
+  d.phase.offset = structure.phase_offset;
+  d.phase.unit = combination_unit(robot, structure.phase_gradient);
+  d.theta_plus = vp.theta_plus;
+  d.theta_minus = vp.theta_minus;
+  for (int i = 0; i < structure.num_outputs(); ++i) {
+    d.output_names.push_back(controller.outputs[static_cast<size_t>(i)].name);
+    d.output_units.push_back(combination_unit(robot, structure.output_matrix.row(i).transpose()));
+  }
+  d.alpha = vp.alpha;
+  if (controller.num_subphases() > 1 || !controller.virtual_compliance.empty()) {
+    double begin = d.theta_plus;
+    for (int j = 0; j < controller.num_subphases(); ++j) {
+      io::Subphase s;
+      s.name = controller.subphases[static_cast<size_t>(j)];
+      s.theta_begin = begin;
+      s.theta_end = j + 1 < controller.num_subphases()
+                        ? p[layout.entry("switch." + controller.domain + "." +
+                                         controller.subphases[static_cast<size_t>(j + 1)])]
+                        : d.theta_minus;
+      begin = s.theta_end;
+      const std::string block = controller.subphase_domain_name(j);
+      for (const auto& vc : controller.virtual_compliance) {
+        s.parameters.add("k_vc." + vc.input, p[layout.entry("vc." + block + "." + vc.input + ".stiffness")], "N*m/rad");
+        s.parameters.add("q_bar." + vc.input, p[layout.entry("vc." + block + "." + vc.input + ".rest")],
+                         combination_unit(robot, vc.coordinate.coefficients));
+      }
+      d.subphases.push_back(std::move(s));
+    }
+  }
+  return d;
+}
+
+}  // namespace gait::hzd
