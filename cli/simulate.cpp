@@ -124,11 +124,13 @@ int step_start_domain(const hzd::ClosedLoop& loop) {
 /// "start.<domain>.q.<coordinate>" / ".dq.<coordinate>" in the domain entered at re-origin.
 std::pair<int, Eigen::VectorXd> gait_from_table(const io::GaitTable& table, const std::string& path,
                                                 const hzd::ClosedLoop& loop, Eigen::VectorXd& p) {
+  auto missing_entry = [&](const std::string& name) {
+    return DataError(path + ": the gait table has no parameter '" + name +
+                     "' (simulate a table written by gait optimize or gait simulate -o for this problem)");
+  };
   auto value = [&](const std::string& name) {
     const Eigen::Index i = table.parameters.find(name);
-    if (i < 0)
-      throw DataError(path + ": the gait table has no parameter '" + name +
-                      "' (simulate a table written by gait optimize or gait simulate -o for this problem)");
+    if (i < 0) throw missing_entry(name);
     return table.parameters.values[i];
   };
   const auto& layout = loop.parameter_layout();
@@ -138,7 +140,7 @@ std::pair<int, Eigen::VectorXd> gait_from_table(const io::GaitTable& table, cons
   const int n = loop.plant().num_coordinates();
   std::string missing;
   const auto z = io::start_state(table, loop.plant().description(), loop.domain_name(domain), &missing);
-  if (!z) value(missing);  // throws, naming the entry
+  if (!z) throw missing_entry(missing);
   return {domain, loop.make_state(domain, z->head(n), z->tail(n), p)};
 }
 

@@ -739,18 +739,20 @@ GaitPoint gait_from_table(const io::GaitTable& table, const hzd::ClosedLoop& cl)
   const auto& robot = cl.plant().description();
   GaitPoint g;
   g.parameters.resize(layout.size());
+  auto missing_entry = [](const std::string& name) {
+    return DataError("gait table: parameter '" + name + "' is missing (a warm start needs a table written by "
+                     "`gait optimize` for the same controller)");
+  };
   auto value = [&](const std::string& name) {
     const Eigen::Index i = table.parameters.find(name);
-    if (i < 0)
-      throw DataError("gait table: parameter '" + name + "' is missing (a warm start needs a table written by "
-                      "`gait optimize` for the same controller)");
+    if (i < 0) throw missing_entry(name);
     return table.parameters.values[i];
   };
   for (int i = 0; i < layout.size(); ++i) g.parameters[i] = value("p." + layout.entry_name(i));
   for (const auto& ph : phases) {
     std::string missing;
     const auto z = io::start_state(table, robot, ph.name, &missing);
-    if (!z) value(missing);  // throws, naming the entry
+    if (!z) throw missing_entry(missing);
     g.starts.push_back(*z);
   }
   return g;
