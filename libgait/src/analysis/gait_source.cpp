@@ -174,25 +174,10 @@ io::GaitTable make_gait_table(const GaitSource& source) {
 io::GaitTable make_gait_table(const hzd::Problem& problem, const Eigen::VectorXd& p, const std::string& problem_text,
                               const std::string& robot_text, const std::string& context) {
   const hzd::ClosedLoop& loop = *problem.closed_loop;
-  const auto& robot = loop.plant().description();
-  const auto& layout = loop.parameter_layout();
-  io::GaitTable t;
-  t.identity.robot_name = robot.name;
-  t.identity.robot_file_text = robot_text;
-  t.identity.problem_name = fs::path(problem.file).stem().string();
-  t.identity.problem_file_text = problem_text;
-  t.identity.created = io::utc_timestamp();
-  io::add_robot_layout(t.layout, robot);
-  for (const auto& dc : loop.description().domains) t.domains.push_back(hzd::gait_table_domain(loop, dc, p));
-  for (int i = 0; i < layout.size(); ++i) t.parameters.add("p." + layout.entry_name(i), p[i], "");
-  if (const auto* beta = layout.find_block("beta"))
-    for (int i = 0; i < beta->size; ++i) {
-      std::string name = layout.entry_name(beta->offset + i);
-      if (name.rfind("beta.", 0) == 0) name = name.substr(5);
-      t.event_parameters.add(name, p[beta->offset + i], "");
-    }
-  for (const auto& a : robot.actuators)
-    if (a.torque_limit) t.limits.add(a.name, -*a.torque_limit, *a.torque_limit, "N*m");
+  // Domains in the order the problem file describes them.
+  std::vector<const hzd::DomainControllerDescription*> domains;
+  for (const auto& dc : loop.description().domains) domains.push_back(&dc);
+  io::GaitTable t = hzd::gait_table_of(loop, p, domains, {robot_text, problem.file, problem_text});
   io::validate(t, context);
   return t;
 }

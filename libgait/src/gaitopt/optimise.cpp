@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <limits>
 #include <map>
 #include <sstream>
@@ -501,20 +500,17 @@ io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp&
   const hzd::ClosedLoop& cl = nlp.closed_loop();
   const hzd::HybridPlant& plant = cl.plant();
   const auto& robot = plant.description();
-  const auto& layout = cl.parameter_layout();
   const auto& st = cl.state_layout();
   const auto& phases = nlp.phases();
   const Scales& sc = nlp.scales();
   const int n = plant.num_coordinates();
-  io::GaitTable t;
+  // Domains in the order the step visits them.
+  std::vector<const hzd::DomainControllerDescription*> domains;
+  for (const Phase& ph : phases)
+    if (ph.first_of_domain) domains.push_back(&cl.domain_controller(ph.domain));
+  io::GaitTable t = hzd::gait_table_of(cl, gait.parameters, domains,
+                                       {problem.robot_text, problem.file, problem.problem_text});
 
-  t.identity.robot_name = robot.name;
-  t.identity.robot_file_text = problem.robot_text;
-  t.identity.problem_name = std::filesystem::path(problem.file).stem().string();
-  t.identity.problem_file_text = problem.problem_text;
-  t.identity.created = io::utc_timestamp();
-
-  io::add_robot_layout(t.layout, robot);
   const std::string toe = nlp.description().initial_guess.stance_toe;
   t.layout.ground_force_names = {toe + ".x", toe + ".z"};
   t.layout.ground_force_units = {"N", "N"};
@@ -541,19 +537,7 @@ io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp&
     t.layout.stick_links.push_back({to, name, group});
   }
 
-  // Domains, in the order the step visits them.
-  for (const Phase& ph : phases)
-    if (ph.first_of_domain)
-      t.domains.push_back(hzd::gait_table_domain(cl, cl.domain_controller(ph.domain), gait.parameters));
-
-  for (int i = 0; i < layout.size(); ++i) t.parameters.add("p." + layout.entry_name(i), gait.parameters[i], "");
   for (size_t k = 0; k < phases.size(); ++k) io::add_start_state(t, robot, phases[k].name, gait.starts[k]);
-  if (const auto* beta = layout.find_block("beta"))
-    for (int i = 0; i < beta->size; ++i) {
-      std::string name = layout.entry_name(beta->offset + i);
-      if (name.rfind("beta.", 0) == 0) name = name.substr(5);
-      t.event_parameters.add(name, gait.parameters[beta->offset + i], "");
-    }
 
   const GaitMetrics& m = acceptance.metrics;
   t.metrics.add("target_speed", nlp.target_speed(), "m/s");
@@ -577,11 +561,6 @@ io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp&
     t.metrics.add("max_workspace_excess", m.max_workspace_excess, "");
   }
   t.metrics.add("accepted", acceptance.passed ? 1.0 : 0.0, "");
-
-  for (const auto& a : robot.actuators)
-    if (a.torque_limit) t.limits.add(a.name, -*a.torque_limit, *a.torque_limit, "N*m");
-  for (const auto& l : robot.limits)
-    t.limits.add(l.name, l.lower, l.upper, hzd::combination_unit(robot, l.coordinate.coefficients));
 
   if (solve) {
     io::SolverStats s;

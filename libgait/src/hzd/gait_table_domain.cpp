@@ -1,5 +1,9 @@
 #include "gait/hzd/gait_table_domain.hpp"
 
+#include <filesystem>
+
+#include "gait/io/robot_layout.hpp"
+
 namespace gait::hzd {
 
 std::string combination_unit(const robot::RobotDescription& robot, const Eigen::VectorXd& coefficients) {
@@ -47,6 +51,33 @@ io::Domain gait_table_domain(const ClosedLoop& loop, const DomainControllerDescr
     }
   }
   return d;
+}
+
+io::GaitTable gait_table_of(const ClosedLoop& loop, const Eigen::VectorXd& p,
+                            const std::vector<const DomainControllerDescription*>& domains,
+                            const GaitTableOrigin& origin) {
+  const auto& robot = loop.plant().description();
+  const auto& layout = loop.parameter_layout();
+  io::GaitTable t;
+  t.identity.robot_name = robot.name;
+  t.identity.robot_file_text = origin.robot_text;
+  t.identity.problem_name = std::filesystem::path(origin.problem_file).stem().string();
+  t.identity.problem_file_text = origin.problem_text;
+  t.identity.created = io::utc_timestamp();
+  io::add_robot_layout(t.layout, robot);
+  for (const DomainControllerDescription* controller : domains)
+    t.domains.push_back(gait_table_domain(loop, *controller, p));
+  for (int i = 0; i < layout.size(); ++i) t.parameters.add("p." + layout.entry_name(i), p[i], "");
+  if (const auto* beta = layout.find_block("beta"))
+    for (int i = 0; i < beta->size; ++i) {
+      std::string name = layout.entry_name(beta->offset + i);
+      if (name.rfind("beta.", 0) == 0) name = name.substr(5);
+      t.event_parameters.add(name, p[beta->offset + i], "");
+    }
+  for (const auto& a : robot.actuators)
+    if (a.torque_limit) t.limits.add(a.name, -*a.torque_limit, *a.torque_limit, "N*m");
+  for (const auto& l : robot.limits) t.limits.add(l.name, l.lower, l.upper, combination_unit(robot, l.coordinate.coefficients));
+  return t;
 }
 
 }  // namespace gait::hzd
