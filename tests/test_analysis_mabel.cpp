@@ -177,4 +177,37 @@ TEST_F(MabelOrbit, EventBasedOuterLoop) {
   check_PerturbedRunWithGammaBetaDecaysAtTheClosedLoopRate();
 }
 
+// The table a problem file's gait is read into (gait simulate and the stability pipeline write it)
+// holds every limit of the robot file, with the file's bounds, as gait optimize's tables do.
+TEST(MabelGaitSource, ItsGaitTableRecordsEveryLimitOfTheRobotFile) {
+  const GaitSource source = load_gait_source(t::problem("mabel_running.toml"));
+  const auto& robot = source.problem.closed_loop->plant().description();
+  const io::Limits& limits = source.table.limits;
+  auto position = [&](const std::string& name) {
+    for (size_t i = 0; i < limits.names.size(); ++i)
+      if (limits.names[i] == name) return static_cast<Eigen::Index>(i);
+    ADD_FAILURE() << "no limit '" << name << "' in the table";
+    return Eigen::Index{-1};
+  };
+  Eigen::Index expected = 0;
+  for (const auto& a : robot.actuators) {
+    if (!a.torque_limit) continue;
+    ++expected;
+    const Eigen::Index i = position(a.name);
+    if (i < 0) continue;
+    EXPECT_EQ(limits.lower[i], -*a.torque_limit) << a.name;
+    EXPECT_EQ(limits.upper[i], *a.torque_limit) << a.name;
+    EXPECT_EQ(limits.units[static_cast<size_t>(i)], "N*m") << a.name;
+  }
+  ASSERT_FALSE(robot.limits.empty());
+  for (const auto& l : robot.limits) {
+    ++expected;
+    const Eigen::Index i = position(l.name);
+    if (i < 0) continue;
+    EXPECT_EQ(limits.lower[i], l.lower) << l.name;
+    EXPECT_EQ(limits.upper[i], l.upper) << l.name;
+  }
+  EXPECT_EQ(limits.size(), expected);
+}
+
 }  // namespace
