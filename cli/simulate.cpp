@@ -231,7 +231,6 @@ void write_hdf5(const std::string& path, const hzd::Problem& problem, const std:
       if (loop.guard_name(e.domain_before, e.guard) == loop.description().re_origin_guard) break;
     }
   }
-  table.layout.stick_point_names = loop.description().stick_figure_points;
   for (const auto& [name, value] : metrics) table.metrics.add(name, value, "");
   add_trajectories(table, loop, result.segments);
   io::write_gait_table(table, path);

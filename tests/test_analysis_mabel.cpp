@@ -7,8 +7,10 @@
 // closed-loop run with Γ^β decaying at the rate of the closed-loop dominant eigenvalue.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <complex>
+#include <map>
 #include <memory>
 
 #include "gait/analysis/closed_loop_run.hpp"
@@ -208,6 +210,44 @@ TEST(MabelGaitSource, ItsGaitTableRecordsEveryLimitOfTheRobotFile) {
     EXPECT_EQ(limits.upper[i], l.upper) << l.name;
   }
   EXPECT_EQ(limits.size(), expected);
+}
+
+// gait simulate's and the stability pipeline's tables draw the stick figure as gait optimize's do:
+// the points joined into one tree, each link running from a point to one on its own body or an
+// ancestor body.
+TEST(MabelGaitSource, ItsGaitTableLinksTheStickFigureIntoOneTreeAlongTheBodies) {
+  const GaitSource source = load_gait_source(t::problem("mabel_running.toml"));
+  const auto& robot = source.problem.closed_loop->plant().description();
+  const io::Layout& layout = source.table.layout;
+  const auto& points = layout.stick_point_names;
+  ASSERT_GE(points.size(), 3u);
+  ASSERT_EQ(layout.stick_links.size(), points.size() - 1);
+  auto body_of = [&](const std::string& point) {
+    return robot.points[static_cast<size_t>(robot.point_index(point))].body_index;
+  };
+  std::map<std::string, std::string> parent;
+  for (const auto& link : layout.stick_links) {
+    ASSERT_NE(std::find(points.begin(), points.end(), link.from), points.end()) << link.from;
+    ASSERT_NE(std::find(points.begin(), points.end(), link.to), points.end()) << link.to;
+    EXPECT_TRUE(parent.emplace(link.to, link.from).second) << link.to << " is linked twice";
+    bool on_ancestor = false;
+    for (int b = body_of(link.to); b >= 0 && !on_ancestor; b = robot.bodies[static_cast<size_t>(b)].parent_index)
+      on_ancestor = b == body_of(link.from);
+    EXPECT_TRUE(on_ancestor) << link.from << " -> " << link.to;
+    EXPECT_FALSE(link.group.empty()) << link.to;
+  }
+  // One point has no parent; following parents from any other reaches it without a cycle.
+  std::string root;
+  for (const auto& p : points)
+    if (parent.count(p) == 0) root = p;
+  ASSERT_FALSE(root.empty());
+  for (const auto& p : points) {
+    std::string at = p;
+    for (size_t hops = 0; at != root; ++hops) {
+      ASSERT_LT(hops, points.size()) << "a cycle through " << p;
+      at = parent.at(at);
+    }
+  }
 }
 
 }  // namespace

@@ -514,28 +514,7 @@ io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp&
   const std::string toe = nlp.description().initial_guess.stance_toe;
   t.layout.ground_force_names = {toe + ".x", toe + ".z"};
   t.layout.ground_force_units = {"N", "N"};
-  const auto& stick = cl.description().stick_figure_points;
-  t.layout.stick_point_names = stick;
-  for (const auto& name : stick) {
-    // Link each point to the nearest stick point on its own body or an ancestor body.
-    const int p = robot.point_index(name);
-    int body = robot.points[static_cast<size_t>(p)].body_index;
-    std::string to;
-    for (int b = body; b >= 0 && to.empty(); b = robot.bodies[static_cast<size_t>(b)].parent_index)
-      for (const auto& other : stick) {
-        if (other == name) continue;
-        const auto& op = robot.points[static_cast<size_t>(robot.point_index(other))];
-        if (op.body_index == b && (b != body || op.position.norm() < robot.points[static_cast<size_t>(p)].position.norm())) {
-          to = other;
-          break;
-        }
-      }
-    if (to.empty()) continue;
-    const std::string group = name.find("_st") != std::string::npos ? "stance leg"
-                              : name.find("_sw") != std::string::npos ? "swing leg"
-                                                                      : "torso";
-    t.layout.stick_links.push_back({to, name, group});
-  }
+  const auto& stick = t.layout.stick_point_names;
 
   for (size_t k = 0; k < phases.size(); ++k) io::add_start_state(t, robot, phases[k].name, gait.starts[k]);
 

@@ -53,6 +53,36 @@ io::Domain gait_table_domain(const ClosedLoop& loop, const DomainControllerDescr
   return d;
 }
 
+namespace {
+
+/// The stick figure's points and the links a plot draws between them: each point joins the
+/// nearest stick point on its own body (nearer its origin) or on an ancestor body, so the figure
+/// follows the kinematic tree without the robot file naming the links.
+void add_stick_figure(io::Layout& layout, const robot::RobotDescription& robot,
+                      const std::vector<std::string>& stick) {
+  layout.stick_point_names = stick;
+  for (const auto& name : stick) {
+    const auto& point = robot.points[static_cast<size_t>(robot.point_index(name))];
+    std::string to;
+    for (int b = point.body_index; b >= 0 && to.empty(); b = robot.bodies[static_cast<size_t>(b)].parent_index)
+      for (const auto& other : stick) {
+        if (other == name) continue;
+        const auto& op = robot.points[static_cast<size_t>(robot.point_index(other))];
+        if (op.body_index == b && (b != point.body_index || op.position.norm() < point.position.norm())) {
+          to = other;
+          break;
+        }
+      }
+    if (to.empty()) continue;
+    const std::string group = name.find("_st") != std::string::npos   ? "stance leg"
+                              : name.find("_sw") != std::string::npos ? "swing leg"
+                                                                      : "torso";
+    layout.stick_links.push_back({to, name, group});
+  }
+}
+
+}  // namespace
+
 io::GaitTable gait_table_of(const ClosedLoop& loop, const Eigen::VectorXd& p,
                             const std::vector<const DomainControllerDescription*>& domains,
                             const GaitTableOrigin& origin) {
@@ -77,6 +107,7 @@ io::GaitTable gait_table_of(const ClosedLoop& loop, const Eigen::VectorXd& p,
   for (const auto& a : robot.actuators)
     if (a.torque_limit) t.limits.add(a.name, -*a.torque_limit, *a.torque_limit, "N*m");
   for (const auto& l : robot.limits) t.limits.add(l.name, l.lower, l.upper, combination_unit(robot, l.coordinate.coefficients));
+  add_stick_figure(t.layout, robot, loop.description().stick_figure_points);
   return t;
 }
 
