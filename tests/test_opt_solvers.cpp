@@ -672,10 +672,17 @@ class CountedHs7Circle : public Hs7Circle {
 
 // A trial step leaves a second-order violation; simplified Newton through the iterate's Jacobian
 // removes it without new Jacobians, so the same optimum costs fewer of them than with the
-// Levenberg–Marquardt restoration alone (max_correction_steps = 0).
+// Levenberg–Marquardt restoration alone (max_correction_steps = 0). Broyden updates of that
+// Jacobian along the corrections (secant_corrections, the default) rescue corrections the
+// circle's curvature stalls, and save more.
 TEST(FeasiblePathSqp, CorrectionsThroughTheIteratesJacobianSaveJacobians) {
-  int jacobians_with[2] = {0, 0};
-  for (const int corrections : {0, 6}) {
+  struct Variant {
+    int corrections;
+    const char* secant;
+  };
+  const Variant variants[] = {{0, "no"}, {6, "no"}, {6, "yes"}};
+  int jacobians[3] = {0, 0, 0};
+  for (int k = 0; k < 3; ++k) {
     auto count = std::make_shared<int>(0);
     Problem problem;
     problem.add_variable_set(VariableSet("x", Eigen::Vector2d(2.0, 2.0)));
@@ -683,15 +690,17 @@ TEST(FeasiblePathSqp, CorrectionsThroughTheIteratesJacobianSaveJacobians) {
     problem.add_cost_term(std::make_shared<Hs7Cost>());
     std::vector<double> violations;
     SolverOptions options = quiet();
-    options.solver_specific = {{"max_correction_steps", corrections}};
+    options.solver_specific = {{"max_correction_steps", variants[k].corrections},
+                               {"secant_corrections", std::string(variants[k].secant)}};
     options.progress = [&](const gait::opt::IterationProgress& p) { violations.push_back(p.constraint_violation); };
     const SolveResult result = solve_with("fpsqp", problem, options);
     ASSERT_EQ(result.status, SolveStatus::converged) << result.solver_status;
     EXPECT_NEAR(result.objective(), -std::sqrt(3.0), 1e-6);
-    for (size_t k = 0; k < violations.size(); ++k) EXPECT_LE(violations[k], options.constraint_tolerance) << "iteration " << k;
-    jacobians_with[corrections > 0] = *count;
+    for (size_t i = 0; i < violations.size(); ++i) EXPECT_LE(violations[i], options.constraint_tolerance) << "iteration " << i;
+    jacobians[k] = *count;
   }
-  EXPECT_LT(jacobians_with[1], jacobians_with[0]) << "Jacobians without corrections " << jacobians_with[0] << ", with " << jacobians_with[1];
+  EXPECT_LT(jacobians[1], jacobians[0]) << "Jacobians with lm alone " << jacobians[0] << ", with corrections " << jacobians[1];
+  EXPECT_LT(jacobians[2], jacobians[1]) << "Jacobians with fixed corrections " << jacobians[1] << ", with secant ones " << jacobians[2];
 }
 
 // With the reduced Hessian differenced at every iteration the method is a trust-region Newton
@@ -739,6 +748,10 @@ TEST(FeasiblePathSqp, InfeasibleStartsAndBadOptionsAreReported) {
   options.solver_specific = {{"hessian_refresh", 1.5}};
   EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
   options.solver_specific = {{"hessian_step", 0.0}};
+  EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"secant_corrections", 1}};
+  EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
+  options.solver_specific = {{"secant_corrections", std::string("true")}};
   EXPECT_THROW(solve_with("fpsqp", hs71(), options), gait::ConfigError);
   options.solver_specific = {{"initial_damping", 1e-3}, {"activity", 1e-7}};  // lm and own options together
   EXPECT_EQ(solve_with("fpsqp", hs71(), options).status, SolveStatus::converged);

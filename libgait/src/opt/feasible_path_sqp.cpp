@@ -26,19 +26,28 @@ struct Settings {
   int max_correction_steps = 6;
   int hessian_refresh = 0;  // iterations between difference refreshes of the reduced Hessian; 0: never
   double hessian_step = 1e-3;
+  bool secant_corrections = true;  // Broyden updates of the corrections' matrix
   detail::LmSettings lm;
 };
 
 const std::vector<std::string> kOwnKeys = {"initial_trust_radius",       "min_trust_radius",    "max_trust_radius",
                                            "activity",                   "acceptable_tolerance",
                                            "max_restoration_iterations", "max_correction_steps",
-                                           "hessian_refresh",            "hessian_step"};
+                                           "hessian_refresh",            "hessian_step",
+                                           "secant_corrections"};
 
 Settings read_settings(const SolverOptions& options) {
   Settings s;
   s.lm = detail::read_lm_settings(options, "fpsqp", kOwnKeys);
   for (const auto& [key, value] : options.solver_specific) {
     if (std::find(kOwnKeys.begin(), kOwnKeys.end(), key) == kOwnKeys.end()) continue;
+    if (key == "secant_corrections") {
+      const std::string* word = std::get_if<std::string>(&value);
+      if (word == nullptr || (*word != "yes" && *word != "no"))
+        throw ConfigError("fpsqp: 'secant_corrections' takes \"yes\" or \"no\"");
+      s.secant_corrections = *word == "yes";
+      continue;
+    }
     if (key == "max_correction_steps" || key == "hessian_refresh") {
       const int* count = std::get_if<int>(&value);
       if (count == nullptr || *count < 0) throw ConfigError("fpsqp: '" + key + "' takes an integer >= 0");
@@ -424,7 +433,8 @@ SolveResult FeasiblePathSqpSolver::solve(const Problem& problem, const SolverOpt
       bool use_lm = true;
       std::string corrections = "none";
       if (settings.max_correction_steps > 0) {
-        restored = detail::restore_with_fixed_jacobian(session, trial, J, tol, settings.max_correction_steps);
+        restored = detail::restore_with_fixed_jacobian(session, trial, J, tol, settings.max_correction_steps,
+                                                       settings.secant_corrections);
         corrections = restored.message;
         // Where the corrections stalled far from the constraints the step was too long for their
         // curvature; a shorter one is cheaper than lm's Jacobians (which failed on such steps).

@@ -213,7 +213,7 @@ Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const
 }
 
 Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& z, const Eigen::MatrixXd& J,
-                                        double tolerance, int max_steps) {
+                                        double tolerance, int max_steps, bool secant_updates) {
   const Eigen::Index n = session.num_variables(), m = session.num_constraints();
   const Eigen::VectorXd &lower = session.z_lower(), &upper = session.z_upper();
   const Eigen::VectorXd &g_lower = session.g_lower(), &g_upper = session.g_upper();
@@ -227,7 +227,13 @@ Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& 
     return finish(RestorationOutcome::evaluation_error, "the constraints cannot be evaluated at the trial point", 0);
   }
   scaled_violation(g, g_lower, g_upper, v);
-  Eigen::VectorXd trial(n), v_trial(m);
+  // Below this multiple of the tolerance a correction's change of g is mostly integration noise,
+  // and a secant update from it would spoil the matrix along the correction.
+  constexpr double kSecantFloor = 30.0;
+  Eigen::MatrixXd secant;  // J updated along the corrections so far (Broyden), with secant_updates
+  if (secant_updates) secant = J;
+  const Eigen::MatrixXd& M = secant_updates ? secant : J;
+  Eigen::VectorXd trial(n), g_trial(m), v_trial(m);
   for (int step = 0;; ++step) {
     const double largest = m > 0 ? v.cwiseAbs().maxCoeff() : 0.0;
     if (const auto end = ending(session, largest, tolerance, step >= max_steps, "step limit"))
@@ -239,7 +245,7 @@ Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& 
     Eigen::MatrixXd A(static_cast<Eigen::Index>(rows.size()), n);
     Eigen::VectorXd r(A.rows());
     for (Eigen::Index k = 0; k < A.rows(); ++k) {
-      A.row(k) = J.row(rows[static_cast<size_t>(k)]);
+      A.row(k) = M.row(rows[static_cast<size_t>(k)]);
       r[k] = v[rows[static_cast<size_t>(k)]];
     }
     // Variables the correction would push through a bound are held there instead (one pass).
@@ -252,18 +258,30 @@ Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& 
       }
     if (held) correction = A.completeOrthogonalDecomposition().solve(-r);
     trial = (z + correction).cwiseMax(lower).cwiseMin(upper);
-    if (!session.constraints(trial.data(), g.data())) {
+    if (!session.constraints(trial.data(), g_trial.data())) {
       if (session.stop_reason() == SolveSession::StopReason::evaluation_error)
         return finish(RestorationOutcome::evaluation_error, "evaluation failed at a corrected point", step);
       return finish(RestorationOutcome::stalled, "a corrected point does not simulate", step);
     }
-    scaled_violation(g, g_lower, g_upper, v_trial);
-    if (!(v_trial.cwiseAbs().maxCoeff() <= 0.5 * largest))
+    scaled_violation(g_trial, g_lower, g_upper, v_trial);
+    const bool halved = v_trial.cwiseAbs().maxCoeff() <= 0.5 * largest;
+    // The fixed matrix is the last iterate's; the trial point is a step away, where the
+    // constraints' curvature has turned their gradients. Broyden's update makes the matrix
+    // reproduce the change of g along the correction just made, so a failed correction, retried
+    // from the same point, or the next one, uses what the evaluation showed.
+    const Eigen::VectorXd s = trial - z;
+    const bool learned = secant_updates && largest > kSecantFloor * tolerance && s.squaredNorm() > 0.0;
+    if (learned) secant += ((g_trial - g) - secant * s) * (s.transpose() / s.squaredNorm());
+    if (!halved) {
+      if (learned) continue;
       return finish(RestorationOutcome::stalled,
-                    "stalled: a correction through the fixed Jacobian left the violation at " +
-                        scientific(v_trial.cwiseAbs().maxCoeff()) + " from " + scientific(largest),
+                    std::string("stalled: a correction through the ") + (secant_updates ? "updated" : "fixed") +
+                        " Jacobian left the violation at " + scientific(v_trial.cwiseAbs().maxCoeff()) + " from " +
+                        scientific(largest),
                     step);
+    }
     z = trial;
+    g = g_trial;
     v = v_trial;
   }
 }

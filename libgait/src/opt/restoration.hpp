@@ -51,10 +51,13 @@ Restoration restore_feasibility(SolveSession& session, Eigen::VectorXd& z, const
 /// fixed Jacobian `J` (all rows, solver scaling; typically the last iterate's), one constraint
 /// evaluation and no new Jacobian per step. Each step corrects the violated rows and every
 /// equality row; it must halve the largest violation, otherwise the outcome is `stalled` with z
-/// at the best point reached (the caller then falls back to restore_feasibility). `iterations`
-/// counts the steps; evaluation_error when z cannot be evaluated (z unchanged).
+/// at the best point reached (the caller then falls back to restore_feasibility). With
+/// `secant_updates`, every correction evaluated well above the tolerance also updates the matrix
+/// (Broyden), and a correction that did not halve the violation is retried from the same point
+/// through the updated matrix, within the same `max_steps` evaluations. `iterations` counts the
+/// evaluations; evaluation_error when z cannot be evaluated (z unchanged).
 Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& z, const Eigen::MatrixXd& J,
-                                        double tolerance, int max_steps);
+                                        double tolerance, int max_steps, bool secant_updates);
 
 std::string scientific(double value);
 
