@@ -189,6 +189,25 @@ void add_start_state(io::GaitTable& table, const hzd::ClosedLoop& loop, int doma
   io::add_start_state(table, loop.plant().description(), loop.domain_name(domain), z);
 }
 
+/// The stick points' (x, z) from the simulation's "point.<name>.x|z" channels; none when one of
+/// them is missing (the figure would be drawn with a point at the origin).
+void add_stick_points(io::TrajectorySegment& s, const std::vector<std::string>& points,
+                      const std::vector<std::string>& channels, const Eigen::Ref<const Eigen::MatrixXd>& outputs) {
+  auto channel = [&](const std::string& name) {
+    const auto it = std::find(channels.begin(), channels.end(), name);
+    return it == channels.end() ? Eigen::Index{-1} : static_cast<Eigen::Index>(it - channels.begin());
+  };
+  Eigen::MatrixXd x(outputs.cols(), static_cast<Eigen::Index>(points.size())), z(x.rows(), x.cols());
+  for (size_t p = 0; p < points.size(); ++p) {
+    const Eigen::Index cx = channel("point." + points[p] + ".x"), cz = channel("point." + points[p] + ".z");
+    if (cx < 0 || cz < 0) return;
+    x.col(static_cast<Eigen::Index>(p)) = outputs.row(cx).transpose();
+    z.col(static_cast<Eigen::Index>(p)) = outputs.row(cz).transpose();
+  }
+  s.stick_x = std::move(x);
+  s.stick_z = std::move(z);
+}
+
 /// Appends the simulated segments to the table's trajectories ("<index>_<domain>": t, q, q̇, u).
 void add_trajectories(io::GaitTable& table, const hzd::ClosedLoop& loop, const std::vector<sim::TrajectorySegment>& segments) {
   const auto& robot = loop.plant().description();
@@ -206,6 +225,7 @@ void add_trajectories(io::GaitTable& table, const hzd::ClosedLoop& loop, const s
     s.dq = states.middleRows(n, n).transpose();
     const auto outputs = segment.outputs();
     s.u = outputs.topRows(static_cast<Eigen::Index>(robot.actuators.size())).transpose();
+    add_stick_points(s, table.layout.stick_point_names, segment.output_names, outputs);
     table.trajectories.push_back(std::move(s));
   }
 }

@@ -40,8 +40,15 @@ assert {"m", "rad"} <= set(run["layout"]["coordinate_units"]), run["layout"]["co
 def start_units(table):  # "q.<coordinate>" -> unit, over every phase start
     return {p["name"].split(".", 2)[2]: p["unit"] for p in table["parameters"] if p["name"].startswith("start.")}
 assert start_units(run) and start_units(run) == start_units(designed), (start_units(run), start_units(designed))
+# The same stick figure as a designed table's, with the points' paths in every segment.
+for key in ["stick_point_names", "stick_links"]:
+    assert run["layout"][key] == designed["layout"][key], (key, run["layout"][key], designed["layout"][key])
+points = len(run["layout"]["stick_point_names"])
+for segment in run["trajectories"]:
+    assert len(segment["stick_x"]) == len(segment["t"]) and len(segment["stick_x"][0]) == points, segment["name"]
 PY
 fi
+"$gait" plot "$work/run.h5" -w stick -s 1 -o "$work/run_stick.svg" || fail "stick figures of the simulated gait table exited $?"
 "$gait" simulate "$problem" --perturb dq.q_Tor=-3 --json >"$work/fall.json"; rc=$?
 [ $rc -eq 1 ] || fail "a fall should exit 1, got $rc"
 
