@@ -192,20 +192,15 @@ void add_start_state(io::GaitTable& table, const hzd::ClosedLoop& loop, int doma
 /// The stick points' (x, z) from the simulation's "point.<name>.x|z" channels; none when one of
 /// them is missing (the figure would be drawn with a point at the origin).
 void add_stick_points(io::TrajectorySegment& s, const std::vector<std::string>& points,
-                      const std::vector<std::string>& channels, const Eigen::Ref<const Eigen::MatrixXd>& outputs) {
-  auto channel = [&](const std::string& name) {
-    const auto it = std::find(channels.begin(), channels.end(), name);
-    return it == channels.end() ? Eigen::Index{-1} : static_cast<Eigen::Index>(it - channels.begin());
-  };
-  Eigen::MatrixXd x(outputs.cols(), static_cast<Eigen::Index>(points.size())), z(x.rows(), x.cols());
+                      const sim::TrajectorySegment& segment) {
+  for (const auto& point : points)
+    if (segment.output_index("point." + point + ".x") < 0 || segment.output_index("point." + point + ".z") < 0) return;
+  s.stick_x.resize(segment.size(), static_cast<Eigen::Index>(points.size()));
+  s.stick_z.resize(segment.size(), static_cast<Eigen::Index>(points.size()));
   for (size_t p = 0; p < points.size(); ++p) {
-    const Eigen::Index cx = channel("point." + points[p] + ".x"), cz = channel("point." + points[p] + ".z");
-    if (cx < 0 || cz < 0) return;
-    x.col(static_cast<Eigen::Index>(p)) = outputs.row(cx).transpose();
-    z.col(static_cast<Eigen::Index>(p)) = outputs.row(cz).transpose();
+    s.stick_x.col(static_cast<Eigen::Index>(p)) = segment.output("point." + points[p] + ".x").transpose();
+    s.stick_z.col(static_cast<Eigen::Index>(p)) = segment.output("point." + points[p] + ".z").transpose();
   }
-  s.stick_x = std::move(x);
-  s.stick_z = std::move(z);
 }
 
 /// Appends the simulated segments to the table's trajectories ("<index>_<domain>": t, q, q̇, u).
@@ -225,7 +220,7 @@ void add_trajectories(io::GaitTable& table, const hzd::ClosedLoop& loop, const s
     s.dq = states.middleRows(n, n).transpose();
     const auto outputs = segment.outputs();
     s.u = outputs.topRows(static_cast<Eigen::Index>(robot.actuators.size())).transpose();
-    add_stick_points(s, table.layout.stick_point_names, segment.output_names, outputs);
+    add_stick_points(s, table.layout.stick_point_names, segment);
     table.trajectories.push_back(std::move(s));
   }
 }

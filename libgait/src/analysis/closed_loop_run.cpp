@@ -101,10 +101,7 @@ struct ClosedLoopRunner::Impl {
       if (seg.size() < 2) continue;
       std::vector<Eigen::Index> channel;
       const auto& robot_desc = loop->plant().description();
-      for (const auto& a : robot_desc.actuators) {
-        const auto it = std::find(seg.output_names.begin(), seg.output_names.end(), "u." + a.name);
-        channel.push_back(it == seg.output_names.end() ? -1 : static_cast<Eigen::Index>(it - seg.output_names.begin()));
-      }
+      for (const auto& a : robot_desc.actuators) channel.push_back(seg.output_index("u." + a.name));
       const auto states = seg.states();
       const auto outputs = seg.outputs();
       auto power = [&](Eigen::Index s) {

@@ -29,11 +29,6 @@ constexpr double kPeriodicityToleranceFactor = 1e-4;
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-int channel(const std::vector<std::string>& names, const std::string& name) {
-  const auto it = std::find(names.begin(), names.end(), name);
-  return it == names.end() ? -1 : static_cast<int>(it - names.begin());
-}
-
 std::string format(double v) {
   std::ostringstream s;
   s.precision(6);
@@ -152,13 +147,12 @@ AcceptanceReport check_gait(const GaitNlp& nlp, const GaitPoint& gait, const Acc
       const bool force_end = ends_by_force(plant, cl, ph);
       const double duration = report.phases[static_cast<size_t>(k)].duration;
       for (const auto& seg : run.segments) {
-        const auto& names = seg.output_names;
-        std::vector<int> torque;
-        for (const auto& a : robot.actuators) torque.push_back(channel(names, "u." + a.name));
-        int normal = -1, tangential = -1;
+        std::vector<Eigen::Index> torque;
+        for (const auto& a : robot.actuators) torque.push_back(seg.output_index("u." + a.name));
+        Eigen::Index normal = -1, tangential = -1;
         if (std::find(held.begin(), held.end(), guess.stance_toe) != held.end()) {
-          normal = channel(names, "lambda." + guess.stance_toe + ".z");
-          tangential = channel(names, "lambda." + guess.stance_toe + ".x");
+          normal = seg.output_index("lambda." + guess.stance_toe + ".z");
+          tangential = seg.output_index("lambda." + guess.stance_toe + ".x");
         }
         const auto X = seg.states();
         const auto Y = seg.outputs();
@@ -579,26 +573,25 @@ io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp&
     seg.stick_z.resize(total, static_cast<Eigen::Index>(stick.size()));
     Eigen::Index row = 0;
     for (const auto& s : out.simulation.segments) {
-      const auto& names = s.output_names;
       const auto X = s.states();
       const auto Y = s.outputs();
-      const int fx = channel(names, "lambda." + toe + ".x"), fz = channel(names, "lambda." + toe + ".z");
+      const Eigen::Index fx = s.output_index("lambda." + toe + ".x"), fz = s.output_index("lambda." + toe + ".z");
       for (Eigen::Index j = 0; j < s.size(); ++j, ++row) {
         seg.t[row] = t0 + s.time[static_cast<size_t>(j)];
         seg.q.row(row) = X.col(j).segment(st.q_offset, n).transpose();
         seg.dq.row(row) = X.col(j).segment(st.dq_offset, n).transpose();
         for (size_t a = 0; a < robot.actuators.size(); ++a) {
-          const int c = channel(names, "u." + robot.actuators[a].name);
+          const Eigen::Index c = s.output_index("u." + robot.actuators[a].name);
           seg.u(row, static_cast<Eigen::Index>(a)) = c >= 0 ? Y(c, j) : 0.0;
         }
         if (fx >= 0) seg.ground_force(row, 0) = Y(fx, j);
         if (fz >= 0) seg.ground_force(row, 1) = Y(fz, j);
         for (int i = 0; i < dc.num_outputs(); ++i) {
-          const int c = channel(names, "y." + dc.outputs[static_cast<size_t>(i)].name);
+          const Eigen::Index c = s.output_index("y." + dc.outputs[static_cast<size_t>(i)].name);
           seg.y(row, i) = c >= 0 ? Y(c, j) : 0.0;
         }
         for (size_t p = 0; p < stick.size(); ++p) {
-          const int cx = channel(names, "point." + stick[p] + ".x"), cz = channel(names, "point." + stick[p] + ".z");
+          const Eigen::Index cx = s.output_index("point." + stick[p] + ".x"), cz = s.output_index("point." + stick[p] + ".z");
           seg.stick_x(row, static_cast<Eigen::Index>(p)) = cx >= 0 ? Y(cx, j) : 0.0;
           seg.stick_z(row, static_cast<Eigen::Index>(p)) = cz >= 0 ? Y(cz, j) : 0.0;
         }

@@ -108,13 +108,17 @@ struct TrajectorySegment {
   Eigen::Map<const Eigen::MatrixXd> outputs() const {
     return {output_data.data(), static_cast<Eigen::Index>(output_names.size()), size()};
   }
+  /// The row of outputs() that holds channel `name`, or -1 when the segment has no such channel.
+  Eigen::Index output_index(const std::string& name) const {
+    const auto it = std::find(output_names.begin(), output_names.end(), name);
+    return it == output_names.end() ? Eigen::Index{-1} : static_cast<Eigen::Index>(it - output_names.begin());
+  }
   /// One output channel over the segment (1 x N). Throws ConfigError for an unknown name.
   Eigen::Map<const Eigen::RowVectorXd, 0, Eigen::InnerStride<>> output(const std::string& name) const {
-    const auto it = std::find(output_names.begin(), output_names.end(), name);
-    if (it == output_names.end())
-      throw ConfigError("no output channel '" + name + "' in domain '" + domain_name + "'");
+    const Eigen::Index row = output_index(name);
+    if (row < 0) throw ConfigError("no output channel '" + name + "' in domain '" + domain_name + "'");
     const auto channels = static_cast<Eigen::Index>(output_names.size());
-    return {output_data.data() + (it - output_names.begin()), size(), Eigen::InnerStride<>(channels)};
+    return {output_data.data() + row, size(), Eigen::InnerStride<>(channels)};
   }
 };
 
