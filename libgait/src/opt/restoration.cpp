@@ -230,9 +230,8 @@ Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& 
   // Below this multiple of the tolerance a correction's change of g is mostly integration noise,
   // and a secant update from it would spoil the matrix along the correction.
   constexpr double kSecantFloor = 30.0;
-  Eigen::MatrixXd secant;  // J updated along the corrections so far (Broyden), with secant_updates
-  if (secant_updates) secant = J;
-  const Eigen::MatrixXd& M = secant_updates ? secant : J;
+  Eigen::MatrixXd M = J;  // with secant_updates, J updated along the corrections so far (Broyden)
+  bool updated = false;
   Eigen::VectorXd trial(n), g_trial(m), v_trial(m);
   for (int step = 0;; ++step) {
     const double largest = m > 0 ? v.cwiseAbs().maxCoeff() : 0.0;
@@ -271,11 +270,12 @@ Restoration restore_with_fixed_jacobian(SolveSession& session, Eigen::VectorXd& 
     // from the same point, or the next one, uses what the evaluation showed.
     const Eigen::VectorXd s = trial - z;
     const bool learned = secant_updates && largest > kSecantFloor * tolerance && s.squaredNorm() > 0.0;
-    if (learned) secant += ((g_trial - g) - secant * s) * (s.transpose() / s.squaredNorm());
+    if (learned) M += ((g_trial - g) - M * s) * (s.transpose() / s.squaredNorm());
+    updated = updated || learned;
     if (!halved) {
       if (learned) continue;
       return finish(RestorationOutcome::stalled,
-                    std::string("stalled: a correction through the ") + (secant_updates ? "updated" : "fixed") +
+                    std::string("stalled: a correction through the ") + (updated ? "updated" : "fixed") +
                         " Jacobian left the violation at " + scientific(v_trial.cwiseAbs().maxCoeff()) + " from " +
                         scientific(largest),
                     step);
