@@ -576,24 +576,26 @@ io::GaitTable make_gait_table(const OptimisationProblem& problem, const GaitNlp&
       const auto X = s.states();
       const auto Y = s.outputs();
       const Eigen::Index fx = s.output_index("lambda." + toe + ".x"), fz = s.output_index("lambda." + toe + ".z");
+      std::vector<Eigen::Index> u_rows, y_rows, stick_x_rows, stick_z_rows;
+      for (const auto& a : robot.actuators) u_rows.push_back(s.output_index("u." + a.name));
+      for (const auto& output : dc.outputs) y_rows.push_back(s.output_index("y." + output.name));
+      for (const auto& point : stick) {
+        stick_x_rows.push_back(s.output_index("point." + point + ".x"));
+        stick_z_rows.push_back(s.output_index("point." + point + ".z"));
+      }
+      // A channel the segment lacks is written as zeros.
+      auto sample = [&](Eigen::Index channel, Eigen::Index j) { return channel >= 0 ? Y(channel, j) : 0.0; };
       for (Eigen::Index j = 0; j < s.size(); ++j, ++row) {
         seg.t[row] = t0 + s.time[static_cast<size_t>(j)];
         seg.q.row(row) = X.col(j).segment(st.q_offset, n).transpose();
         seg.dq.row(row) = X.col(j).segment(st.dq_offset, n).transpose();
-        for (size_t a = 0; a < robot.actuators.size(); ++a) {
-          const Eigen::Index c = s.output_index("u." + robot.actuators[a].name);
-          seg.u(row, static_cast<Eigen::Index>(a)) = c >= 0 ? Y(c, j) : 0.0;
-        }
+        for (size_t a = 0; a < u_rows.size(); ++a) seg.u(row, static_cast<Eigen::Index>(a)) = sample(u_rows[a], j);
         if (fx >= 0) seg.ground_force(row, 0) = Y(fx, j);
         if (fz >= 0) seg.ground_force(row, 1) = Y(fz, j);
-        for (int i = 0; i < dc.num_outputs(); ++i) {
-          const Eigen::Index c = s.output_index("y." + dc.outputs[static_cast<size_t>(i)].name);
-          seg.y(row, i) = c >= 0 ? Y(c, j) : 0.0;
-        }
+        for (size_t i = 0; i < y_rows.size(); ++i) seg.y(row, static_cast<Eigen::Index>(i)) = sample(y_rows[i], j);
         for (size_t p = 0; p < stick.size(); ++p) {
-          const Eigen::Index cx = s.output_index("point." + stick[p] + ".x"), cz = s.output_index("point." + stick[p] + ".z");
-          seg.stick_x(row, static_cast<Eigen::Index>(p)) = cx >= 0 ? Y(cx, j) : 0.0;
-          seg.stick_z(row, static_cast<Eigen::Index>(p)) = cz >= 0 ? Y(cz, j) : 0.0;
+          seg.stick_x(row, static_cast<Eigen::Index>(p)) = sample(stick_x_rows[p], j);
+          seg.stick_z(row, static_cast<Eigen::Index>(p)) = sample(stick_z_rows[p], j);
         }
       }
     }
